@@ -1,0 +1,39 @@
+# canomap: `make demo` and `make test` are all a new user needs (README.md).
+BUILD      ?= build
+BUILD_ASAN ?= build-asan
+JOBS       ?= $(shell nproc)
+CTEST_JOBS ?= $(shell nproc)
+
+.PHONY: deps build test test-unit test-sanitize demo bench clean
+
+deps:
+	@bash scripts/install-deps.sh
+
+$(BUILD)/CMakeCache.txt:
+	cmake -S . -B $(BUILD) -DCMAKE_BUILD_TYPE=Release
+
+build: deps $(BUILD)/CMakeCache.txt
+	cmake --build $(BUILD) -j $(JOBS)
+
+# Every test: unit, accuracy against references, and whole-CLI runs.
+test: build
+	ctest --test-dir $(BUILD) --output-on-failure -j $(CTEST_JOBS)
+
+test-unit: build
+	ctest --test-dir $(BUILD) --output-on-failure -j $(CTEST_JOBS) -L unit
+
+# The unit tests again under AddressSanitizer + UndefinedBehaviorSanitizer (Debug-ish build).
+test-sanitize: deps
+	cmake -S . -B $(BUILD_ASAN) -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCANOMAP_SANITIZE=ON -DCANOMAP_BUILD_BENCH=OFF
+	cmake --build $(BUILD_ASAN) -j $(JOBS)
+	ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
+	  ctest --test-dir $(BUILD_ASAN) --output-on-failure -j $(CTEST_JOBS) -L unit
+
+demo: build
+	@bash scripts/demo.sh $(BUILD)
+
+bench: build
+	@bash bench/run_prepare_bench.sh $(BUILD)
+
+clean:
+	rm -rf $(BUILD) $(BUILD_ASAN)

@@ -1,0 +1,14 @@
+add_library(canomap_annotator
+  src/bundle.cpp
+  src/frame.cpp
+  src/geodesics.cpp
+  src/laplacian.cpp
+  src/lbo.cpp
+  src/mesh_cleanup.cpp
+  src/prepare.cpp
+  src/simplify.cpp
+  src/symmetry.cpp)
+target_include_directories(canomap_annotator PUBLIC include PRIVATE src)
+target_link_libraries(canomap_annotator
+  PUBLIC canomap_core
+  PRIVATE CGAL::CGAL canomap_cholmod nlohmann_json::nlohmann_json TBB::tbb Threads::Threads)

@@ -1,0 +1,98 @@
+#include "canomap/annotator/lbo.hpp"
+
+#include <Eigen/CholmodSupport>
+#include <Eigen/Dense>
+#include <Spectra/MatOp/SparseSymMatProd.h>
+#include <Spectra/SymGEigsShiftSolver.h>
+
+#include <numbers>
+
+#include "canomap/core/error.hpp"
+
+namespace canomap {
+
+namespace {
+
+using SparseMatrix = Eigen::SparseMatrix<double>;
+
+// y = (L - sigma M)^-1 x through a supernodal Cholesky: the operator Spectra's shift-invert
+// mode needs (its own wrapper uses SparseLU, several times slower on these matrices).
+class CholmodShiftInvert {
+ public:
+  using Scalar = double;
+  CholmodShiftInvert(const SparseMatrix& a, const SparseMatrix& b) : a_(a), b_(b) {}
+  Eigen::Index rows() const { return a_.rows(); }
+  Eigen::Index cols() const { return a_.cols(); }
+  void set_shift(double sigma) {
+    const SparseMatrix shifted = a_ - sigma * b_;
+    solver_.compute(shifted);
+    if (solver_.info() != Eigen::Success) throw Error("Laplace-Beltrami: L - sigma M is not positive definite (broken mesh?)");
+  }
+  void perform_op(const double* x_in, double* y_out) const {
+    Eigen::Map<const Eigen::VectorXd> x(x_in, a_.rows());
+    Eigen::Map<Eigen::VectorXd> y(y_out, a_.rows());
+    y = solver_.solve(x);
+  }
+
+ private:
+  const SparseMatrix& a_;
+  const SparseMatrix& b_;
+  Eigen::CholmodSupernodalLLT<SparseMatrix, Eigen::Lower> solver_;
+};
+
+void fixSigns(Eigen::MatrixXd& basis) {
+  for (Eigen::Index k = 0; k < basis.cols(); ++k) {
+    Eigen::Index imax;
+    basis.col(k).cwiseAbs().maxCoeff(&imax);
+    if (basis(imax, k) < 0) basis.col(k) *= -1.0;
+  }
+}
+
+}  // namespace
+
+LboBasis computeLbo(const Laplacian& lap, const LboOptions& options) {
+  const Eigen::Index n = lap.vertexCount();
+  if (n < 2) throw Error("Laplace-Beltrami: the mesh has fewer than 2 vertices");
+  const int k = std::min<int>(options.eigenpairs, static_cast<int>(n - 1));
+  const double area = lap.mass.sum();
+  LboBasis out;
+  out.shift = options.relative_shift * 4.0 * std::numbers::pi / area;
+
+  SparseMatrix mass(n, n);
+  {
+    std::vector<Eigen::Triplet<double>> t;
+    for (Eigen::Index i = 0; i < n; ++i) t.emplace_back(i, i, lap.mass[i]);
+    mass.setFromTriplets(t.begin(), t.end());
+  }
+
+  EigenSolverKind kind = options.solver;
+  if (kind == EigenSolverKind::Auto) kind = (n <= 600 || 2 * k >= n) ? EigenSolverKind::Dense : EigenSolverKind::Spectra;
+
+  if (kind == EigenSolverKind::Dense) {
+    const Eigen::MatrixXd l = Eigen::MatrixXd(lap.stiffness);
+    const Eigen::MatrixXd m = Eigen::MatrixXd(mass);
+    Eigen::GeneralizedSelfAdjointEigenSolver<Eigen::MatrixXd> es(l, m);
+    if (es.info() != Eigen::Success) throw Error("Laplace-Beltrami: dense eigensolver failed");
+    out.eigenvalues = es.eigenvalues().head(k);
+    out.basis = es.eigenvectors().leftCols(k);
+    out.solver = "dense";
+  } else {
+    CholmodShiftInvert op(lap.stiffness, mass);
+    Spectra::SparseSymMatProd<double> bop(mass);
+    const Eigen::Index ncv = std::min<Eigen::Index>(n, std::max<Eigen::Index>(2 * k + 1, 20));
+    Spectra::SymGEigsShiftSolver<CholmodShiftInvert, Spectra::SparseSymMatProd<double>, Spectra::GEigsMode::ShiftInvert> eigs(
+        op, bop, k, ncv, out.shift);
+    eigs.init();
+    eigs.compute(Spectra::SortRule::LargestMagn, options.max_iterations, options.tolerance, Spectra::SortRule::SmallestAlge);
+    if (eigs.info() != Spectra::CompInfo::Successful)
+      throw Error("Laplace-Beltrami: Spectra did not converge in " + std::to_string(options.max_iterations) + " iterations");
+    out.eigenvalues = eigs.eigenvalues();
+    out.basis = eigs.eigenvectors();
+    out.iterations = static_cast<int>(eigs.num_iterations());
+    out.solver = "spectra";
+  }
+  fixSigns(out.basis);
+  return out;
+}
+
+}  // namespace canomap

@@ -1,0 +1,289 @@
+#include "canomap/annotator/prepare.hpp"
+
+#include <algorithm>
+#include <chrono>
+#include <optional>
+#include <cstdio>
+#include <nlohmann/json.hpp>
+
+#include "bundle.hpp"
+#include "canomap/annotator/laplacian.hpp"
+#include "canomap/annotator/lbo.hpp"
+#include "canomap/annotator/mesh_cleanup.hpp"
+#include "canomap/annotator/symmetry.hpp"
+#include "canomap/core/error.hpp"
+#include "canomap/core/files.hpp"
+#include "canomap/core/mesh_io.hpp"
+#include "canomap/core/npy.hpp"
+#include "canomap/core/progress.hpp"
+#include "canomap/core/version.hpp"
+#include "steps.hpp"
+
+namespace canomap {
+
+namespace fs = std::filesystem;
+using json = nlohmann::ordered_json;
+
+double metresPerUnit(const std::string& units) {
+  if (units == "m") return 1.0;
+  if (units == "cm") return 0.01;
+  if (units == "mm") return 0.001;
+  throw InputError("", "--units", "must be m, cm or mm, not '" + units + "'");
+}
+
+namespace {
+
+void validate(const PrepareOptions& o) {
+  metresPerUnit(o.units);
+  if (o.target_diameter_m < 0 || !std::isfinite(o.target_diameter_m)) throw InputError("", "--diameter", "must be a positive number of metres");
+  if (o.max_canonical_vertices < 4) throw InputError("", "--vertices", "must be at least 4");
+  if (o.lbo_eigenpairs < 1) throw InputError("", "--lbo", "must be at least 1");
+  if (o.geodesic_vertex_limit < 4) throw InputError("", "--geodesic-limit", "must be at least 4");
+  if (o.symmetry_axis < -1 || o.symmetry_axis > 2) throw InputError("", "--symmetry-axis", "must be x, y, z or auto");
+  if (o.weld_tolerance < 0 || o.weld_tolerance > 0.01) throw InputError("", "--weld-tolerance", "must be in [0, 0.01]");
+  if (o.heat.time_factor <= 0) throw InputError("", "--heat-time", "must be positive");
+}
+
+class StepTimer {
+ public:
+  explicit StepTimer(PrepareReport& r) : report_(r), start_(std::chrono::steady_clock::now()) {}
+  double done(const std::string& step) {
+    const auto now = std::chrono::steady_clock::now();
+    const double s = std::chrono::duration<double>(now - start_).count();
+    report_.step_seconds.emplace_back(step, s);
+    start_ = now;
+    return s;
+  }
+
+ private:
+  PrepareReport& report_;
+  std::chrono::steady_clock::time_point start_;
+};
+
+void say(const PrepareOptions& o, const char* fmt, auto... args) {
+  if (!o.show_progress) return;
+  std::fprintf(stderr, "prepare: ");
+  std::fprintf(stderr, fmt, args...);
+  std::fputc('\n', stderr);
+}
+
+Colors canonicalColors(const TriangleMesh& render, const std::vector<int32_t>& to_canonical, int64_t n) {
+  if (!render.hasColors()) return {};
+  Colors sum = Colors::Zero(n, 4);
+  Eigen::VectorXd count = Eigen::VectorXd::Zero(n);
+  for (int64_t i = 0; i < render.vertexCount(); ++i) {
+    sum.row(to_canonical[i]) += render.colors.row(i);
+    count[to_canonical[i]] += 1;
+  }
+  for (int64_t i = 0; i < n; ++i) sum.row(i) = count[i] > 0 ? Eigen::RowVector4f(sum.row(i) / float(count[i])) : Eigen::RowVector4f::Ones();
+  return sum;
+}
+
+json topologyJson(const TopologyReport& t) {
+  return {{"vertices", t.vertices},         {"faces", t.faces},
+          {"edges", t.edges},               {"components", t.components},
+          {"boundary_edges", t.boundary_edges}, {"boundary_loops", t.boundary_loops},
+          {"non_manifold_edges", t.non_manifold_edges}, {"euler_characteristic", t.euler_characteristic}};
+}
+
+json matrixJson(const Eigen::Matrix4d& m) {
+  json rows = json::array();
+  for (int r = 0; r < 4; ++r) rows.push_back({m(r, 0), m(r, 1), m(r, 2), m(r, 3)});
+  return rows;
+}
+
+std::string resumeSignature(const std::string& scan_sha, const PrepareOptions& o) {
+  json s = {{"scan_sha256", scan_sha}, {"units", o.units}, {"diameter", o.target_diameter_m},
+            {"frame", o.frame == FrameMode::Pca ? "pca" : "keep"}, {"vertices", o.max_canonical_vertices},
+            {"weld", o.weld_tolerance}, {"heat_time", o.heat.time_factor}, {"tool", toolVersion()}};
+  return s.dump();
+}
+
+}  // namespace
+
+PrepareReport prepareObject(const fs::path& scan, const fs::path& bundle_dir, const PrepareOptions& options) {
+  validate(options);
+  PrepareReport report;
+  report.bundle = bundle_dir;
+  if (bundle_dir.empty()) throw InputError("", "-o", "an output folder is required");
+  if (fs::exists(bundle_dir) && !options.overwrite)
+    throw InputError(bundle_dir, "-o", "already exists (pass --force to replace it)");
+  const fs::path partial = fs::path(bundle_dir.string() + ".partial");
+  StepTimer timer(report);
+
+  // --- load and clean (nothing is written until the scan is known to be good) ---
+  TriangleMesh render = loadMesh(scan);
+  const std::string scan_sha = sha256File(scan);
+  say(options, "loaded %s: %lld vertices, %lld faces, %zu materials (%.2f s)", scan.filename().c_str(),
+      (long long)render.vertexCount(), (long long)render.faceCount(), render.materials.size(), timer.done("load"));
+  const CleanupReport cleanup = cleanScan(render, options.weld_tolerance);
+  if (render.faceCount() == 0) throw InputError(scan, "faces", "no valid triangle left after removing degenerate faces");
+  const double diagonal = boundingBoxDiagonal(render.vertices);
+  WeldedMesh welded = weldVertices(render, options.weld_tolerance * diagonal);
+
+  detail::CanonicalFrame frame = detail::computeFrame(welded.mesh.vertices, welded.mesh.faces, options.frame);
+  const double raw_diameter = vertexDiameter(welded.mesh.vertices);
+  if (!(raw_diameter > 0)) throw InputError(scan, "vertices", "all vertices coincide");
+  frame.scale = options.target_diameter_m > 0 ? options.target_diameter_m / raw_diameter : metresPerUnit(options.units);
+  frame.apply(render.vertices);
+  frame.apply(welded.mesh.vertices);
+  const TopologyReport topology = analyzeTopology(welded.mesh.vertexCount(), welded.mesh.faces);
+  say(options, "cleanup: welded %lld vertices, dropped %lld degenerate + %lld duplicate faces, %lld unreferenced vertices",
+      (long long)cleanup.welded_vertices, (long long)cleanup.degenerate_faces, (long long)cleanup.duplicate_faces,
+      (long long)cleanup.unreferenced_vertices);
+  say(options, "topology: %d component(s), %lld boundary edges in %lld loop(s), %lld non-manifold edges (%.2f s)",
+      topology.components, (long long)topology.boundary_edges, (long long)topology.boundary_loops,
+      (long long)topology.non_manifold_edges, timer.done("cleanup"));
+  if (topology.non_manifold_edges > 0)
+    report.warnings.push_back(std::to_string(topology.non_manifold_edges) + " non-manifold edges (kept; they are never flipped)");
+  if (topology.components > 1)
+    report.warnings.push_back(std::to_string(topology.components) + " components: geodesics between them are infinite");
+
+  // --- canonical mesh ---
+  TriangleMesh canonical;
+  std::vector<int32_t> render_to_canonical;
+  const bool simplified = welded.mesh.vertexCount() > options.max_canonical_vertices;
+  if (simplified) {
+    canonical = detail::simplifyMesh(welded.mesh.vertices, welded.mesh.faces, options.max_canonical_vertices);
+    render_to_canonical = detail::closestSurfaceVertex(canonical.vertices, canonical.faces, render.vertices);
+  } else {
+    canonical = std::move(welded.mesh);
+    render_to_canonical = std::move(welded.source_to_welded);
+  }
+  const int64_t n = canonical.vertexCount();
+  report.render_vertices = render.vertexCount();
+  report.canonical_vertices = n;
+  report.canonical_faces = canonical.faceCount();
+  if (n > options.geodesic_vertex_limit)
+    throw InputError(scan, "--vertices", "the canonical mesh has " + std::to_string(n) + " vertices, over the geodesic limit of " +
+                                             std::to_string(options.geodesic_vertex_limit) + " (an N x N float16 matrix of " +
+                                             std::to_string(2.0 * n * n / 1e9).substr(0, 4) + " GB); lower --vertices or raise --geodesic-limit");
+  canonical.colors = canonicalColors(render, render_to_canonical, n);
+  report.diameter_m = vertexDiameter(canonical.vertices);
+  say(options, "canonical mesh: %lld vertices, %lld faces%s, diameter %.4f m (%.2f s)", (long long)n, (long long)canonical.faceCount(),
+      simplified ? " (simplified)" : "", report.diameter_m, timer.done("simplify"));
+
+  // --- the partial bundle: meshes first ---
+  const std::string signature = resumeSignature(scan_sha, options);
+  detail::PartialBundle bundle(partial, signature, options.resume);
+  if (bundle.resumed()) say(options, "resuming the unfinished run in %s", partial.c_str());
+  std::optional<MappedNpy> geodesics;
+  std::vector<uint8_t> batch_done;
+  try {
+    detail::writeRenderMesh(bundle.dir(), render);
+    writePly(bundle.dir() / "canonical.ply", canonical);
+    writeNpy(bundle.dir() / "render_to_canonical.npy", DType::Int32, {report.render_vertices}, render_to_canonical.data());
+    timer.done("write meshes");
+
+    const Laplacian laplacian = buildLaplacian(canonical.vertices, canonical.faces);
+    say(options, "Laplacian: intrinsic Delaunay after %lld flips, mean edge %.3g m (%.2f s)", (long long)laplacian.flips,
+        laplacian.mean_edge_length, timer.done("laplacian"));
+
+    LboOptions lbo_options;
+    lbo_options.eigenpairs = options.lbo_eigenpairs;
+    const LboBasis lbo = computeLbo(laplacian, lbo_options);
+    const int k = static_cast<int>(lbo.eigenvalues.size());
+    if (k < options.lbo_eigenpairs)
+      report.warnings.push_back("only " + std::to_string(k) + " eigenpairs (the mesh has " + std::to_string(n) + " vertices)");
+    {
+      const Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> basis = lbo.basis.cast<float>();
+      const Eigen::VectorXf values = lbo.eigenvalues.cast<float>(), mass = laplacian.mass.cast<float>();
+      writeNpy(bundle.dir() / "lbo_basis.npy", DType::Float32, {n, k}, basis.data());
+      writeNpy(bundle.dir() / "lbo_eigenvalues.npy", DType::Float32, {k}, values.data());
+      writeNpy(bundle.dir() / "lbo_mass.npy", DType::Float32, {n}, mass.data());
+    }
+    say(options, "Laplace-Beltrami: %d eigenpairs by %s, lambda_1 = %.4g, lambda_K = %.4g 1/m^2 (%.2f s)", k, lbo.solver.c_str(),
+        k > 1 ? lbo.eigenvalues[1] : 0.0, lbo.eigenvalues[k - 1], timer.done("eigensolve"));
+
+    AllPairsOptions geo_options;
+    geo_options.threads = options.threads;
+    geo_options.show_progress = options.show_progress;
+    geo_options.heat = options.heat;
+    geodesics = bundle.geodesics(n);
+    batch_done = bundle.finishedBatches(geodesicBatchCount(n, geo_options.batch_size));
+    auto last_save = std::chrono::steady_clock::now();
+    allPairsGeodesics(laplacian, *geodesics, batch_done, geo_options, [&](int) {
+      if (std::chrono::steady_clock::now() - last_save < std::chrono::seconds(10)) return;
+      bundle.saveFinishedBatches(*geodesics, batch_done);
+      last_save = std::chrono::steady_clock::now();
+    });
+    geodesics->flush();
+    geodesics.reset();
+    const double geodesic_seconds = timer.done("geodesics");
+    say(options, "geodesics: %lld x %lld float16, heat method (%.1f s, %.0f sources/s)", (long long)n, (long long)n, geodesic_seconds,
+        n / std::max(geodesic_seconds, 1e-9));
+
+    json symmetry_json = {{"enabled", false}};
+    if (options.symmetry) {
+      SymmetryOptions sym_options;
+      sym_options.axis = options.symmetry_axis;
+      sym_options.center = options.frame == FrameMode::Pca ? Eigen::Vector3d::Zero() : detail::areaCentroid(canonical.vertices, canonical.faces);
+      const SymmetryMap sym = findMirrorSymmetry(canonical.vertices, report.diameter_m, sym_options);
+      writeNpy(bundle.dir() / "symmetry.npy", DType::Int32, {n}, sym.mirror.data());
+      const char* axis_name[] = {"x", "y", "z"};
+      symmetry_json = {{"enabled", true},
+                       {"file", "symmetry.npy"},
+                       {"plane_normal_axis", axis_name[sym.axis]},
+                       {"plane_point", {sym_options.center.x(), sym_options.center.y(), sym_options.center.z()}},
+                       {"mean_residual_m", sym.mean_residual},
+                       {"quality_residual_over_diameter", sym.residual_over_diameter},
+                       {"fixed_vertex_fraction", sym.fixed_fraction},
+                       {"axis_residuals_over_diameter",
+                        {{"x", sym.axis_residuals.x() / report.diameter_m}, {"y", sym.axis_residuals.y() / report.diameter_m},
+                         {"z", sym.axis_residuals.z() / report.diameter_m}}}};
+      say(options, "symmetry: plane normal to %s, mean mirror residual %.3g of the diameter, %.1f%% fixed vertices (%.2f s)",
+          axis_name[sym.axis], sym.residual_over_diameter, 100 * sym.fixed_fraction, timer.done("symmetry"));
+    }
+
+    // --- object.json ---
+    const Eigen::RowVector3d lo = canonical.vertices.colwise().minCoeff(), hi = canonical.vertices.colwise().maxCoeff();
+    json info;
+    info["name"] = options.name.empty() ? scan.stem().string() : options.name;
+    info["tool"] = toolVersion();
+    info["units"] = "m";
+    info["source"] = {{"path", fs::absolute(scan).string()}, {"sha256", scan_sha}, {"units", options.target_diameter_m > 0 ? "unknown" : options.units},
+                      {"vertices", cleanup.input_vertices}, {"faces", cleanup.input_faces}};
+    info["frame"] = options.frame == FrameMode::Pca ? "pca" : "keep";
+    info["canonical_transform"] = matrixJson(frame.matrix());
+    info["scale"] = frame.scale;
+    info["vertex_count"] = n;
+    info["face_count"] = canonical.faceCount();
+    info["diameter_m"] = report.diameter_m;
+    info["bbox_m"] = {{"min", {lo.x(), lo.y(), lo.z()}}, {"max", {hi.x(), hi.y(), hi.z()}}, {"size", {hi.x() - lo.x(), hi.y() - lo.y(), hi.z() - lo.z()}}};
+    info["area_m2"] = surfaceArea(canonical.vertices, canonical.faces);
+    info["cleanup"] = {{"welded_vertices", cleanup.welded_vertices}, {"degenerate_faces", cleanup.degenerate_faces},
+                       {"duplicate_faces", cleanup.duplicate_faces}, {"unreferenced_vertices", cleanup.unreferenced_vertices},
+                       {"weld_tolerance_m", options.weld_tolerance * diagonal * frame.scale}};
+    info["topology"] = topologyJson(topology);
+    info["canonical"] = {{"file", "canonical.ply"}, {"simplified", simplified}, {"max_vertices", options.max_canonical_vertices},
+                         {"topology", topologyJson(analyzeTopology(n, canonical.faces))}};
+    info["render"] = detail::renderJson(render);
+    info["lbo"] = {{"basis", "lbo_basis.npy"}, {"eigenvalues", "lbo_eigenvalues.npy"}, {"mass", "lbo_mass.npy"}, {"k", k},
+                   {"laplacian", "cotan on the intrinsic Delaunay triangulation"}, {"edge_flips", laplacian.flips},
+                   {"mass_matrix", "lumped (barycentric)"}, {"solver", lbo.solver}, {"shift", lbo.shift},
+                   {"normalization", "M-orthonormal"}};
+    info["geodesics"] = {{"file", "geodesics.npy"}, {"method", "heat"}, {"dtype", "float16"}, {"units", "m"},
+                         {"heat_time_m2", options.heat.time_factor * laplacian.mean_edge_length * laplacian.mean_edge_length},
+                         {"symmetrized", true}, {"unreachable", "inf"}};
+    info["symmetry"] = symmetry_json;
+    json steps = json::object();
+    for (const auto& [step, s] : report.step_seconds) steps[step] = s;
+    info["timings_s"] = steps;
+    info["warnings"] = report.warnings;
+    bundle.finish(info, bundle_dir, options.overwrite);
+    timer.done("checksums");
+  } catch (const Interrupted&) {
+    if (geodesics && std::find(batch_done.begin(), batch_done.end(), 1) != batch_done.end())
+      bundle.saveFinishedBatches(*geodesics, batch_done);
+    if (bundle.hasResumableWork()) say(options, "interrupted: finished work kept in %s; rerun with --resume", partial.c_str());
+    else bundle.discard();
+    throw;
+  } catch (...) {
+    bundle.discard();
+    throw;
+  }
+  for (const auto& w : report.warnings) say(options, "warning: %s", w.c_str());
+  return report;
+}
+
+}  // namespace canomap

@@ -1,0 +1,96 @@
+#include <CGAL/AABB_traits.h>
+#include <CGAL/AABB_tree.h>
+#include <CGAL/AABB_triangle_primitive.h>
+#include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
+#include <CGAL/Polygon_mesh_processing/orient_polygon_soup.h>
+#include <CGAL/Polygon_mesh_processing/polygon_soup_to_polygon_mesh.h>
+#include <CGAL/Polygon_mesh_processing/repair_polygon_soup.h>
+#include <CGAL/Surface_mesh.h>
+#include <CGAL/Surface_mesh_simplification/Policies/Edge_collapse/GarlandHeckbert_plane_policies.h>
+#include <CGAL/Surface_mesh_simplification/edge_collapse.h>
+
+#include "canomap/core/error.hpp"
+#include "steps.hpp"
+
+namespace canomap::detail {
+
+namespace {
+using Kernel = CGAL::Exact_predicates_inexact_constructions_kernel;
+using Point = Kernel::Point_3;
+using SurfaceMesh = CGAL::Surface_mesh<Point>;
+namespace PMP = CGAL::Polygon_mesh_processing;
+namespace SMS = CGAL::Surface_mesh_simplification;
+
+// Stops the collapse when the mesh has no more than `target` vertices.
+struct VertexCountStop {
+  const SurfaceMesh* mesh;
+  std::size_t target;
+  template <typename F, typename Profile>
+  bool operator()(const F&, const Profile&, std::size_t, std::size_t) const {
+    return mesh->number_of_vertices() <= target;
+  }
+};
+}  // namespace
+
+TriangleMesh simplifyMesh(const Vertices& v, const Faces& f, int64_t target_vertices) {
+  std::vector<Point> points;
+  points.reserve(v.rows());
+  for (Eigen::Index i = 0; i < v.rows(); ++i) points.emplace_back(v(i, 0), v(i, 1), v(i, 2));
+  std::vector<std::array<std::size_t, 3>> polygons(f.rows());
+  for (Eigen::Index i = 0; i < f.rows(); ++i) polygons[i] = {std::size_t(f(i, 0)), std::size_t(f(i, 1)), std::size_t(f(i, 2))};
+  PMP::repair_polygon_soup(points, polygons);
+  PMP::orient_polygon_soup(points, polygons);  // splits non-manifold vertices where needed
+  SurfaceMesh mesh;
+  PMP::polygon_soup_to_polygon_mesh(points, polygons, mesh);
+  if (mesh.number_of_faces() == 0) throw Error("simplification: CGAL could not build a surface from the mesh");
+
+  SMS::GarlandHeckbert_plane_policies<SurfaceMesh, Kernel> policies(mesh);
+  VertexCountStop stop{&mesh, static_cast<std::size_t>(target_vertices)};
+  SMS::edge_collapse(mesh, stop, CGAL::parameters::get_cost(policies.get_cost()).get_placement(policies.get_placement()));
+  mesh.collect_garbage();
+
+  TriangleMesh out;
+  out.vertices.resize(mesh.number_of_vertices(), 3);
+  for (auto vd : mesh.vertices()) {
+    const Point& p = mesh.point(vd);
+    out.vertices.row(vd.idx()) << p.x(), p.y(), p.z();
+  }
+  out.faces.resize(mesh.number_of_faces(), 3);
+  Eigen::Index row = 0;
+  for (auto fd : mesh.faces()) {
+    int c = 0;
+    for (auto vd : CGAL::vertices_around_face(mesh.halfedge(fd), mesh)) {
+      if (c < 3) out.faces(row, c) = static_cast<int32_t>(vd.idx());
+      ++c;
+    }
+    if (c != 3) throw Error("simplification produced a non-triangle face");
+    ++row;
+  }
+  return out;
+}
+
+std::vector<int32_t> closestSurfaceVertex(const Vertices& mv, const Faces& mf, const Vertices& queries) {
+  using Triangle = Kernel::Triangle_3;
+  using Primitive = CGAL::AABB_triangle_primitive<Kernel, std::vector<Triangle>::const_iterator>;
+  using Tree = CGAL::AABB_tree<CGAL::AABB_traits<Kernel, Primitive>>;
+  auto point = [&](int32_t i) { return Point(mv(i, 0), mv(i, 1), mv(i, 2)); };
+  std::vector<Triangle> triangles;
+  triangles.reserve(mf.rows());
+  for (Eigen::Index i = 0; i < mf.rows(); ++i) triangles.emplace_back(point(mf(i, 0)), point(mf(i, 1)), point(mf(i, 2)));
+  Tree tree(triangles.begin(), triangles.end());
+  tree.accelerate_distance_queries();
+  std::vector<int32_t> out(queries.rows());
+  for (Eigen::Index q = 0; q < queries.rows(); ++q) {
+    const Point p(queries(q, 0), queries(q, 1), queries(q, 2));
+    const auto [closest, it] = tree.closest_point_and_primitive(p);
+    const Eigen::Index face = it - triangles.begin();
+    double best = std::numeric_limits<double>::infinity();
+    for (int c = 0; c < 3; ++c) {
+      const double d = CGAL::squared_distance(closest, point(mf(face, c)));
+      if (d < best) best = d, out[q] = mf(face, c);
+    }
+  }
+  return out;
+}
+
+}  // namespace canomap::detail

@@ -1,0 +1,34 @@
+// Internal steps of `prepare` that have no public header of their own.
+#pragma once
+
+#include <Eigen/Core>
+#include <vector>
+
+#include "canomap/annotator/prepare.hpp"
+#include "canomap/core/mesh.hpp"
+
+namespace canomap::detail {
+
+// x_canonical = scale * rotation * (x - center)
+struct CanonicalFrame {
+  Eigen::Matrix3d rotation = Eigen::Matrix3d::Identity();
+  Eigen::Vector3d center = Eigen::Vector3d::Zero();
+  double scale = 1.0;
+  Eigen::Vector3d axis_variances = Eigen::Vector3d::Zero();  // PCA: surface variance per axis (scan units^2)
+  Eigen::Matrix4d matrix() const;
+  void apply(Vertices& v) const;
+};
+
+// PCA: centre at the area-weighted centroid, axes by decreasing surface variance (largest = x),
+// x and y signs chosen so that the surface's third moment along them is positive, z = x cross y.
+CanonicalFrame computeFrame(const Vertices& v, const Faces& f, FrameMode mode);
+Eigen::Vector3d areaCentroid(const Vertices& v, const Faces& f);
+
+// Edge-collapse simplification (Garland-Heckbert quadrics, CGAL) to at most target vertices.
+// The input may be non-manifold: CGAL's polygon-soup repair makes it a valid surface first.
+TriangleMesh simplifyMesh(const Vertices& v, const Faces& f, int64_t target_vertices);
+
+// For each query point: the corner nearest to its closest point on the mesh surface.
+std::vector<int32_t> closestSurfaceVertex(const Vertices& mesh_vertices, const Faces& mesh_faces, const Vertices& queries);
+
+}  // namespace canomap::detail

@@ -1,0 +1,3 @@
+# Benchmarks and measurement tools: built, never run by ctest (see bench/README.md).
+add_executable(geodesic_accuracy geodesic_accuracy.cpp)
+target_link_libraries(geodesic_accuracy PRIVATE canomap_annotator canomap_core CGAL::CGAL)

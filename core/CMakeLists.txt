@@ -1,0 +1,19 @@
+configure_file(src/version.cpp.in ${CMAKE_CURRENT_BINARY_DIR}/version.cpp @ONLY)
+
+add_library(canomap_core
+  src/error.cpp
+  src/files.cpp
+  src/gltf_schema.cpp
+  src/kdtree.cpp
+  src/mesh.cpp
+  src/mesh_io.cpp
+  src/mesh_io_assimp.cpp
+  src/mesh_io_gltf.cpp
+  src/npy.cpp
+  src/progress.cpp
+  src/threads.cpp
+  ${CMAKE_CURRENT_BINARY_DIR}/version.cpp)
+target_include_directories(canomap_core PUBLIC include PRIVATE src)
+target_link_libraries(canomap_core
+  PUBLIC Eigen3::Eigen
+  PRIVATE CGAL::CGAL assimp::assimp nlohmann_json::nlohmann_json nanoflann::nanoflann OpenSSL::Crypto ${CMAKE_DL_LIBS})

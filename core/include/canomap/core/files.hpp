@@ -1,0 +1,22 @@
+// Small file utilities: atomic writes, checksums.
+#pragma once
+
+#include <filesystem>
+#include <string>
+
+namespace canomap {
+
+// Writes `contents` to `path` through a temporary file in the same folder and a rename,
+// so that a crash never leaves a half-written file that looks whole.
+void writeFileAtomic(const std::filesystem::path& path, const std::string& contents);
+
+// The path writes go to before they are renamed into place.
+std::filesystem::path temporaryPathFor(const std::filesystem::path& path);
+
+// Reads a whole file; throws InputError naming it when it cannot be read.
+std::string readFile(const std::filesystem::path& path);
+
+// Hex SHA-256 of a file's bytes (same as `sha256sum`).
+std::string sha256File(const std::filesystem::path& path);
+
+}  // namespace canomap

@@ -1,0 +1,26 @@
+// Reading scans (OBJ/MTL, PLY, OFF, STL, glTF/GLB and whatever assimp reads) and writing PLY.
+#pragma once
+
+#include <filesystem>
+
+#include "canomap/core/mesh.hpp"
+
+namespace canomap {
+
+// Reads a triangle mesh with its UVs, vertex colours and materials. Node transforms are baked in,
+// polygons are triangulated, points and lines are dropped. Throws InputError naming the file for
+// a missing, empty, unreadable or inconsistent file, or one without any triangle.
+TriangleMesh loadMesh(const std::filesystem::path& path);
+
+// Binary little-endian PLY: x y z [nx ny nz] [s t] [red green blue alpha], faces as int lists,
+// plus a per-face `material` int when the mesh has several materials. Written atomically.
+void writePly(const std::filesystem::path& path, const TriangleMesh& mesh, bool with_normals = true);
+
+// Reads the binary or ASCII PLY files writePly makes (and most simple PLY files) exactly,
+// without reordering vertices. Throws InputError on anything else.
+TriangleMesh readPly(const std::filesystem::path& path);
+
+// Area-weighted vertex normals (unit length; zero for isolated vertices).
+Vertices vertexNormals(const Vertices& v, const Faces& f);
+
+}  // namespace canomap

@@ -1,0 +1,4 @@
+#pragma once
+namespace canomap {
+const char* toolVersion();  // "canomap X.Y.Z"
+}

@@ -1,0 +1,31 @@
+#include "canomap/core/threads.hpp"
+
+#include <dlfcn.h>
+
+#include <algorithm>
+#include <thread>
+
+namespace canomap {
+
+int defaultThreadCount() { return std::max(1u, std::thread::hardware_concurrency()); }
+
+namespace {
+// OpenBLAS is reached through the libblas.so.3 alternative, so its extension functions may or
+// may not exist at run time: look them up instead of linking against them.
+using SetThreads = void (*)(int);
+using GetThreads = int (*)();
+SetThreads openblasSet() { return reinterpret_cast<SetThreads>(dlsym(RTLD_DEFAULT, "openblas_set_num_threads")); }
+GetThreads openblasGet() { return reinterpret_cast<GetThreads>(dlsym(RTLD_DEFAULT, "openblas_get_num_threads")); }
+}  // namespace
+
+ScopedBlasThreads::ScopedBlasThreads(int n) {
+  if (auto get = openblasGet()) previous_ = get();
+  if (auto set = openblasSet()) set(n);
+}
+
+ScopedBlasThreads::~ScopedBlasThreads() {
+  if (previous_ > 0)
+    if (auto set = openblasSet()) set(previous_);
+}
+
+}  // namespace canomap

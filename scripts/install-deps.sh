@@ -1,0 +1,48 @@
+#!/usr/bin/env bash
+# Installs every Debian package that canomap's build, tests and benchmarks need.
+# Idempotent: packages already present are skipped, and nothing is done when all are there.
+set -euo pipefail
+
+PACKAGES=(
+  # toolchain
+  cmake g++ make pkg-config
+  # numerics and geometry
+  libeigen3-dev libspectra-dev libsuitesparse-dev libopenblas0-pthread
+  libcgal-dev libgmp-dev libmpfr-dev libboost-dev libnanoflann-dev libtbb-dev
+  # mesh and file I/O
+  libassimp-dev libtinygltf-dev libstb-dev nlohmann-json3-dev libssl-dev
+  # command line
+  libcli11-dev
+  # tests and benchmarks
+  libgtest-dev libgmock-dev libbenchmark-dev python3-numpy python3-scipy
+  # real meshes used as test inputs (not written by us)
+  libcgal-demo assimp-testmodels
+)
+
+missing=()
+for p in "${PACKAGES[@]}"; do
+  if ! dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed"; then
+    missing+=("$p")
+  fi
+done
+
+if [ ${#missing[@]} -eq 0 ]; then
+  echo "install-deps: all ${#PACKAGES[@]} packages present"
+  exit 0
+fi
+
+echo "install-deps: installing ${missing[*]}"
+SUDO=""
+if [ "$(id -u)" -ne 0 ]; then SUDO="sudo"; fi
+export DEBIAN_FRONTEND=noninteractive
+$SUDO apt-get update -qq
+$SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}"
+
+# The reference BLAS is ~30x slower than OpenBLAS; make sure the alternative points at OpenBLAS.
+openblas=/usr/lib/x86_64-linux-gnu/openblas-pthread/libblas.so.3
+if [ -e "$openblas" ]; then
+  $SUDO update-alternatives --set libblas.so.3-x86_64-linux-gnu "$openblas" >/dev/null 2>&1 || true
+  $SUDO update-alternatives --set liblapack.so.3-x86_64-linux-gnu \
+    /usr/lib/x86_64-linux-gnu/openblas-pthread/liblapack.so.3 >/dev/null 2>&1 || true
+fi
+echo "install-deps: done"

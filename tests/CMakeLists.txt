@@ -1,0 +1,52 @@
+find_package(GTest REQUIRED)
+find_program(SYSTEM_PYTHON NAMES python3 PATHS /usr/bin NO_DEFAULT_PATH REQUIRED)  # Debian's, with python3-numpy
+
+# Real meshes from libcgal-demo (not written by us), extracted once into the build tree.
+set(CGAL_DATA_TARBALL /usr/share/doc/libcgal-dev/data.tar.gz)
+set(CGAL_MESHES ${CMAKE_BINARY_DIR}/testdata/cgal/data/meshes)
+if(NOT EXISTS ${CGAL_MESHES}/armadillo.off)
+  if(NOT EXISTS ${CGAL_DATA_TARBALL})
+    message(FATAL_ERROR "${CGAL_DATA_TARBALL} is missing: run scripts/install-deps.sh (package libcgal-demo)")
+  endif()
+  file(MAKE_DIRECTORY ${CMAKE_BINARY_DIR}/testdata/cgal)
+  execute_process(COMMAND ${CMAKE_COMMAND} -E tar xzf ${CGAL_DATA_TARBALL} data/meshes
+                  WORKING_DIRECTORY ${CMAKE_BINARY_DIR}/testdata/cgal RESULT_VARIABLE untar)
+  if(NOT untar EQUAL 0)
+    message(FATAL_ERROR "could not extract ${CGAL_DATA_TARBALL}")
+  endif()
+endif()
+
+add_library(canomap_test_support STATIC support/test_meshes.cpp)
+target_include_directories(canomap_test_support PUBLIC support)
+target_link_libraries(canomap_test_support PUBLIC canomap_core GTest::gtest GTest::gtest_main)
+target_compile_definitions(canomap_test_support PRIVATE
+  CANOMAP_TEST_CGAL_MESHES="${CGAL_MESHES}"
+  CANOMAP_TEST_EXECUTABLE="$<TARGET_FILE:canomap>"
+  CANOMAP_TEST_SCRATCH="${CMAKE_BINARY_DIR}/test-scratch")
+add_dependencies(canomap_test_support canomap)
+
+# Unit tests: fast, run under the sanitizers too (label "unit").
+function(canomap_unit_test name)
+  add_executable(${name} ${ARGN})
+  target_link_libraries(${name} PRIVATE canomap_test_support canomap_annotator canomap_core)
+  gtest_discover_tests(${name} PROPERTIES LABELS unit DISCOVERY_TIMEOUT 60)
+endfunction()
+
+# Numerical acceptance tests against references (slower; label "accuracy").
+function(canomap_accuracy_test name)
+  add_executable(${name} ${ARGN})
+  target_link_libraries(${name} PRIVATE canomap_test_support canomap_annotator canomap_core CGAL::CGAL)
+  gtest_discover_tests(${name} PROPERTIES LABELS accuracy DISCOVERY_TIMEOUT 60)
+endfunction()
+
+include(GoogleTest)
+canomap_unit_test(core_tests core/npy_test.cpp core/mesh_io_test.cpp)
+canomap_unit_test(annotator_unit_tests annotator/mesh_cleanup_test.cpp annotator/laplacian_test.cpp annotator/symmetry_test.cpp)
+canomap_accuracy_test(annotator_accuracy_tests annotator/sphere_test.cpp annotator/armadillo_test.cpp)
+
+# Whole-CLI tests: a real prepare, its bundle read by NumPy, and bad inputs.
+add_test(NAME cli.bad_inputs COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/bad_inputs.sh $<TARGET_FILE:canomap> ${CMAKE_BINARY_DIR}/test-scratch/bad_inputs)
+add_test(NAME cli.bundle_numpy COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/bundle_numpy.sh $<TARGET_FILE:canomap> ${SYSTEM_PYTHON} ${CGAL_MESHES} ${CMAKE_BINARY_DIR}/test-scratch/bundle_numpy)
+add_test(NAME cli.resume COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/resume.sh $<TARGET_FILE:canomap> ${CGAL_MESHES} ${CMAKE_BINARY_DIR}/test-scratch/resume)
+set_tests_properties(cli.bad_inputs cli.bundle_numpy cli.resume PROPERTIES LABELS cli)
+set_tests_properties(cli.bad_inputs PROPERTIES LABELS "cli;unit")

@@ -1,0 +1,119 @@
+// A real scan (armadillo.off from libcgal-demo, 26K vertices): heat geodesics against CGAL's exact
+// shortest paths, and the Spectra eigensolver against a dense solver on a 2K-vertex simplification.
+#include <gtest/gtest.h>
+
+#include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
+#include <CGAL/Surface_mesh.h>
+#include <CGAL/Surface_mesh_shortest_path.h>
+
+#include <numeric>
+#include <random>
+#include <thread>
+
+#include "../../annotator/src/steps.hpp"
+#include "canomap/annotator/geodesics.hpp"
+#include "canomap/annotator/laplacian.hpp"
+#include "canomap/annotator/lbo.hpp"
+#include "canomap/core/mesh_io.hpp"
+#include "test_meshes.hpp"
+
+namespace canomap {
+namespace {
+
+using Kernel = CGAL::Exact_predicates_inexact_constructions_kernel;
+using SurfaceMesh = CGAL::Surface_mesh<Kernel::Point_3>;
+using ShortestPath = CGAL::Surface_mesh_shortest_path<CGAL::Surface_mesh_shortest_path_traits<Kernel, SurfaceMesh>>;
+
+TriangleMesh armadillo() { return loadMesh(test::cgalMeshDir() / "armadillo.off"); }
+
+SurfaceMesh toSurfaceMesh(const TriangleMesh& m) {
+  SurfaceMesh sm;
+  std::vector<SurfaceMesh::Vertex_index> v;
+  for (Eigen::Index i = 0; i < m.vertexCount(); ++i) v.push_back(sm.add_vertex({m.vertices(i, 0), m.vertices(i, 1), m.vertices(i, 2)}));
+  for (Eigen::Index f = 0; f < m.faceCount(); ++f) sm.add_face(v[m.faces(f, 0)], v[m.faces(f, 1)], v[m.faces(f, 2)]);
+  return sm;
+}
+
+TEST(Armadillo, HeatGeodesicsMatchCgalExactShortestPaths) {
+  const TriangleMesh mesh = armadillo();
+  ASSERT_EQ(mesh.vertexCount(), 26002);
+  const SurfaceMesh sm = toSurfaceMesh(mesh);
+  ASSERT_EQ(static_cast<Eigen::Index>(sm.number_of_faces()), mesh.faceCount());
+
+  std::mt19937 rng(2024);
+  std::uniform_int_distribution<int> pick(0, static_cast<int>(mesh.vertexCount()) - 1);
+  std::vector<int> sources(20);
+  for (int& s : sources) s = pick(rng);
+
+  const Laplacian lap = buildLaplacian(mesh.vertices, mesh.faces);
+  const Eigen::MatrixXd heat = HeatGeodesicSolver(lap).distances(sources);
+
+  // CGAL's exact distances: ~10 s per source here, so the sources are split over the cores.
+  Eigen::MatrixXd exact(mesh.vertexCount(), static_cast<Eigen::Index>(sources.size()));
+  std::atomic<size_t> next{0};
+  auto work = [&] {
+    for (size_t j; (j = next.fetch_add(1)) < sources.size();) {
+      ShortestPath sp(sm);
+      sp.add_source_point(SurfaceMesh::Vertex_index(sources[j]));
+      for (auto v : sm.vertices()) exact(v.idx(), static_cast<Eigen::Index>(j)) = sp.shortest_distance_to_source_points(v).first;
+    }
+  };
+  std::vector<std::thread> pool;
+  for (unsigned t = 0; t < std::max(1u, std::thread::hardware_concurrency()); ++t) pool.emplace_back(work);
+  for (auto& t : pool) t.join();
+
+  double sum = 0;
+  int64_t count = 0;
+  for (Eigen::Index j = 0; j < exact.cols(); ++j)
+    for (Eigen::Index i = 0; i < exact.rows(); ++i) {
+      if (i == sources[j] || exact(i, j) <= 0) continue;
+      sum += std::abs(heat(i, j) - exact(i, j)) / exact(i, j);
+      ++count;
+    }
+  const double mean = sum / count;
+  std::printf("armadillo geodesics vs CGAL exact: mean relative error %.3f%% over %lld pairs (20 sources)\n", 100 * mean, (long long)count);
+  EXPECT_LT(mean, 0.015);
+
+  // Plain cotan weights on the same mesh, for the record (the intrinsic Delaunay Laplacian is the default).
+  LaplacianOptions plain;
+  plain.intrinsic_delaunay = false;
+  const Eigen::MatrixXd cotan = HeatGeodesicSolver(buildLaplacian(mesh.vertices, mesh.faces, plain)).distances(sources);
+  double sum_cotan = 0;
+  for (Eigen::Index j = 0; j < exact.cols(); ++j)
+    for (Eigen::Index i = 0; i < exact.rows(); ++i)
+      if (i != sources[j] && exact(i, j) > 0) sum_cotan += std::abs(cotan(i, j) - exact(i, j)) / exact(i, j);
+  std::printf("  (plain cotan Laplacian: %.3f%%)\n", 100 * sum_cotan / count);
+}
+
+TEST(Armadillo, SpectraEigenvaluesAgreeWithDenseSolver) {
+  const TriangleMesh full = armadillo();
+  const TriangleMesh mesh = detail::simplifyMesh(full.vertices, full.faces, 2000);
+  ASSERT_LE(mesh.vertexCount(), 2000);
+  ASSERT_GE(mesh.vertexCount(), 1900);
+  const Laplacian lap = buildLaplacian(mesh.vertices, mesh.faces);
+  LboOptions options;
+  options.eigenpairs = 256;
+  options.solver = EigenSolverKind::Spectra;
+  const LboBasis sparse = computeLbo(lap, options);
+  options.solver = EigenSolverKind::Dense;
+  const LboBasis dense = computeLbo(lap, options);
+  ASSERT_EQ(sparse.eigenvalues.size(), 256);
+  double worst = 0;
+  for (int k = 1; k < 256; ++k) worst = std::max(worst, std::abs(sparse.eigenvalues[k] - dense.eigenvalues[k]) / dense.eigenvalues[k]);
+  std::printf("armadillo (%lld vertices): Spectra vs dense eigenvalues, worst relative difference %.2e\n", (long long)mesh.vertexCount(), worst);
+  EXPECT_LT(worst, 1e-6);
+  EXPECT_LT(std::abs(sparse.eigenvalues[0]), 1e-6 * sparse.eigenvalues[1]);
+  // Same eigenspaces: for well-separated eigenvalues, |<phi_sparse, phi_dense>_M| = 1.
+  int compared = 0;
+  for (int k = 1; k + 1 < 256; ++k) {
+    const double gap = std::min(dense.eigenvalues[k] - dense.eigenvalues[k - 1], dense.eigenvalues[k + 1] - dense.eigenvalues[k]);
+    if (gap < 0.02 * dense.eigenvalues[k]) continue;
+    const double dot = sparse.basis.col(k).dot(lap.mass.asDiagonal() * dense.basis.col(k));
+    EXPECT_NEAR(std::abs(dot), 1.0, 1e-4) << "eigenvector " << k;
+    ++compared;
+  }
+  EXPECT_GT(compared, 20);
+}
+
+}  // namespace
+}  // namespace canomap

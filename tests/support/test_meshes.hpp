@@ -1,0 +1,25 @@
+// Meshes for tests: analytic shapes we generate, and real meshes that Debian packages ship.
+#pragma once
+
+#include <filesystem>
+#include <string>
+
+#include "canomap/core/mesh.hpp"
+
+namespace canomap::test {
+
+// Icosahedron subdivided `level` times, projected onto the sphere of radius `radius`
+// (10 * 4^level + 2 vertices: level 5 gives 10,242).
+TriangleMesh icosphere(int level, double radius = 1.0);
+
+// Folder holding CGAL's example meshes (libcgal-demo's data.tar.gz, extracted at configure time).
+std::filesystem::path cgalMeshDir();
+// Folder of assimp's test models (assimp-testmodels).
+std::filesystem::path assimpModelDir();
+// The canomap executable built with the tests.
+std::filesystem::path canomapExecutable();
+
+// A fresh empty folder under the build tree for one test.
+std::filesystem::path scratchDir(const std::string& name);
+
+}  // namespace canomap::test
