@@ -1,4 +1,5 @@
 add_library(canomap_annotator
+  src/block_lanczos.cpp
   src/bundle.cpp
   src/frame.cpp
   src/geodesics.cpp
@@ -11,4 +12,4 @@ add_library(canomap_annotator
 target_include_directories(canomap_annotator PUBLIC include PRIVATE src)
 target_link_libraries(canomap_annotator
   PUBLIC canomap_core
-  PRIVATE CGAL::CGAL canomap_cholmod nlohmann_json::nlohmann_json TBB::tbb Threads::Threads)
+  PRIVATE CGAL::CGAL canomap_cholmod BLAS::BLAS nlohmann_json::nlohmann_json TBB::tbb Threads::Threads)

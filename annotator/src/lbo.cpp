@@ -7,7 +7,9 @@
 
 #include <numbers>
 
+#include "block_lanczos.hpp"
 #include "canomap/core/error.hpp"
+#include "canomap/core/threads.hpp"
 
 namespace canomap {
 
@@ -66,7 +68,7 @@ LboBasis computeLbo(const Laplacian& lap, const LboOptions& options) {
   }
 
   EigenSolverKind kind = options.solver;
-  if (kind == EigenSolverKind::Auto) kind = (n <= 600 || 2 * k >= n) ? EigenSolverKind::Dense : EigenSolverKind::Spectra;
+  if (kind == EigenSolverKind::Auto) kind = (n <= 600 || 4 * k >= n) ? EigenSolverKind::Dense : EigenSolverKind::BlockKrylov;
 
   if (kind == EigenSolverKind::Dense) {
     const Eigen::MatrixXd l = Eigen::MatrixXd(lap.stiffness);
@@ -76,10 +78,23 @@ LboBasis computeLbo(const Laplacian& lap, const LboOptions& options) {
     out.eigenvalues = es.eigenvalues().head(k);
     out.basis = es.eigenvectors().leftCols(k);
     out.solver = "dense";
+  } else if (kind == EigenSolverKind::BlockKrylov) {
+    detail::BlockKrylovOptions bo;
+    bo.block_size = options.block_size;
+    bo.tolerance = 10 * options.tolerance;
+    bo.shift = out.shift;
+    bo.max_restarts = options.max_iterations;
+    detail::BlockKrylovResult r = detail::lowestEigenpairs(lap.stiffness, lap.mass, k, bo);
+    out.eigenvalues = std::move(r.eigenvalues);
+    out.basis = std::move(r.eigenvectors);
+    out.iterations = r.restarts;
+    out.solver = "block-krylov";
   } else {
     CholmodShiftInvert op(lap.stiffness, mass);
     Spectra::SparseSymMatProd<double> bop(mass);
-    const Eigen::Index ncv = std::min<Eigen::Index>(n, std::max<Eigen::Index>(2 * k + 1, 20));
+    const Eigen::Index ncv = std::min<Eigen::Index>(
+        n, options.lanczos_vectors > k ? options.lanczos_vectors : std::max<Eigen::Index>(2 * k + 1, 20));
+    const ScopedBlasThreads blas_threads(1);  // single-vector solves: BLAS threads only spin
     Spectra::SymGEigsShiftSolver<CholmodShiftInvert, Spectra::SparseSymMatProd<double>, Spectra::GEigsMode::ShiftInvert> eigs(
         op, bop, k, ncv, out.shift);
     eigs.init();

@@ -85,7 +85,7 @@ TEST(Armadillo, HeatGeodesicsMatchCgalExactShortestPaths) {
   std::printf("  (plain cotan Laplacian: %.3f%%)\n", 100 * sum_cotan / count);
 }
 
-TEST(Armadillo, SpectraEigenvaluesAgreeWithDenseSolver) {
+TEST(Armadillo, EigenvaluesAgreeWithDenseSolver) {
   const TriangleMesh full = armadillo();
   const TriangleMesh mesh = detail::simplifyMesh(full.vertices, full.faces, 2000);
   ASSERT_LE(mesh.vertexCount(), 2000);
@@ -93,15 +93,24 @@ TEST(Armadillo, SpectraEigenvaluesAgreeWithDenseSolver) {
   const Laplacian lap = buildLaplacian(mesh.vertices, mesh.faces);
   LboOptions options;
   options.eigenpairs = 256;
-  options.solver = EigenSolverKind::Spectra;
-  const LboBasis sparse = computeLbo(lap, options);
   options.solver = EigenSolverKind::Dense;
   const LboBasis dense = computeLbo(lap, options);
+  options.solver = EigenSolverKind::Spectra;
+  const LboBasis spectra = computeLbo(lap, options);
+  options.solver = EigenSolverKind::BlockKrylov;
+  const LboBasis sparse = computeLbo(lap, options);  // the default for large meshes
   ASSERT_EQ(sparse.eigenvalues.size(), 256);
-  double worst = 0;
-  for (int k = 1; k < 256; ++k) worst = std::max(worst, std::abs(sparse.eigenvalues[k] - dense.eigenvalues[k]) / dense.eigenvalues[k]);
-  std::printf("armadillo (%lld vertices): Spectra vs dense eigenvalues, worst relative difference %.2e\n", (long long)mesh.vertexCount(), worst);
+  double worst = 0, worst_spectra = 0;
+  for (int k = 1; k < 256; ++k) {
+    worst = std::max(worst, std::abs(sparse.eigenvalues[k] - dense.eigenvalues[k]) / dense.eigenvalues[k]);
+    worst_spectra = std::max(worst_spectra, std::abs(spectra.eigenvalues[k] - dense.eigenvalues[k]) / dense.eigenvalues[k]);
+  }
+  std::printf("armadillo (%lld vertices): eigenvalues vs the dense solver, worst relative difference %.2e (block Krylov), %.2e (Spectra)\n",
+              (long long)mesh.vertexCount(), worst, worst_spectra);
   EXPECT_LT(worst, 1e-6);
+  EXPECT_LT(worst_spectra, 1e-6);
+  const Eigen::MatrixXd gram = sparse.basis.transpose() * lap.mass.asDiagonal() * sparse.basis;
+  EXPECT_LT((gram - Eigen::MatrixXd::Identity(256, 256)).cwiseAbs().maxCoeff(), 1e-8);
   EXPECT_LT(std::abs(sparse.eigenvalues[0]), 1e-6 * sparse.eigenvalues[1]);
   // Same eigenspaces: for well-separated eigenvalues, |<phi_sparse, phi_dense>_M| = 1.
   int compared = 0;

@@ -21,8 +21,10 @@ TEST(Sphere, LboSpectrumMatchesSphericalHarmonics) {
   const Laplacian lap = buildLaplacian(sphere.vertices, sphere.faces);
   LboOptions options;
   options.eigenpairs = 36;
-  options.solver = EigenSolverKind::Spectra;
+  // The sphere's eigenvalues are exactly multiple (up to 11 here): the default block solver
+  // finds every copy; single-vector Lanczos (Spectra) can miss one at the cluster's edge.
   const LboBasis lbo = computeLbo(lap, options);
+  ASSERT_EQ(lbo.solver, "block-krylov");
   ASSERT_EQ(lbo.eigenvalues.size(), 36);
   EXPECT_LT(std::abs(lbo.eigenvalues[0]) * radius * radius, 1e-8);
   double worst = 0;

@@ -1,5 +1,6 @@
 // The first K eigenpairs of L phi = lambda M phi: the Laplace-Beltrami basis CSE uses as fixed
-// vertex features. Shift-invert Lanczos (Spectra) with a sparse Cholesky (CHOLMOD) of L - sigma M.
+// vertex features. Shift-invert with a sparse Cholesky (CHOLMOD) of L - sigma M, in a thick-restarted
+// block Krylov method whose dense work is BLAS-3 (default), or in Spectra's Lanczos.
 #pragma once
 
 #include <Eigen/Core>
@@ -9,8 +10,9 @@
 namespace canomap {
 
 enum class EigenSolverKind {
-  Auto,     // Spectra, or the dense solver for meshes too small for Lanczos (K >= N/2 or N <= 600)
-  Spectra,  // sparse shift-invert Lanczos
+  Auto,         // BlockKrylov, or the dense solver for small meshes (K >= N/4 or N <= 600)
+  BlockKrylov,  // ours: Krylov-Schur in blocks of 16 vectors, BLAS-3 orthogonalisation
+  Spectra,      // Spectra's shift-invert Lanczos (one vector at a time)
   Dense     // Eigen's dense generalized solver: O(N^3), a reference for small meshes
 };
 
@@ -19,8 +21,10 @@ struct LboOptions {
   // Shift sigma of the shift-invert, as a multiple of 4 pi / area (scale invariant: on the unit
   // sphere this is sigma = -0.01). Negative, so that L - sigma M is positive definite.
   double relative_shift = -0.01;
-  double tolerance = 1e-10;  // Spectra's relative convergence tolerance
+  double tolerance = 1e-10;  // Spectra: relative Ritz tolerance; BlockKrylov: 10x this, relative residual
   int max_iterations = 1000;
+  int lanczos_vectors = 0;   // Spectra's ncv; 0: 2K + 1, capped at N
+  int block_size = 16;       // BlockKrylov
   EigenSolverKind solver = EigenSolverKind::Auto;
 };
 
@@ -28,8 +32,8 @@ struct LboBasis {
   Eigen::VectorXd eigenvalues;  // ascending, 1/m^2
   Eigen::MatrixXd basis;        // N x K, M-orthonormal columns; sign fixed: largest entry positive
   double shift = 0;             // the sigma used
-  int iterations = 0;           // Lanczos restarts (0 for the dense solver)
-  std::string solver;           // "spectra" or "dense"
+  int iterations = 0;           // restarts (0 for the dense solver)
+  std::string solver;           // "block-krylov", "spectra" or "dense"
 };
 
 // Throws canomap::Error when the solver does not converge.
