@@ -22,12 +22,13 @@ test: build
 test-unit: build
 	ctest --test-dir $(BUILD) --output-on-failure -j $(CTEST_JOBS) -L unit
 
-# The unit tests again under AddressSanitizer + UndefinedBehaviorSanitizer (Debug-ish build).
+# The unit tests, the bad-input runs and one whole prepare checked by NumPy, again under
+# AddressSanitizer + UndefinedBehaviorSanitizer.
 test-sanitize: deps
 	cmake -S . -B $(BUILD_ASAN) -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCANOMAP_SANITIZE=ON -DCANOMAP_BUILD_BENCH=OFF
 	cmake --build $(BUILD_ASAN) -j $(JOBS)
 	ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
-	  ctest --test-dir $(BUILD_ASAN) --output-on-failure -j $(CTEST_JOBS) -L unit
+	  ctest --test-dir $(BUILD_ASAN) --output-on-failure -j $(CTEST_JOBS) -L "unit|sanitize"
 
 demo: build
 	@bash scripts/demo.sh $(BUILD)

@@ -48,5 +48,6 @@ canomap_accuracy_test(annotator_accuracy_tests annotator/sphere_test.cpp annotat
 add_test(NAME cli.bad_inputs COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/bad_inputs.sh $<TARGET_FILE:canomap> ${CMAKE_BINARY_DIR}/test-scratch/bad_inputs)
 add_test(NAME cli.bundle_numpy COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/bundle_numpy.sh $<TARGET_FILE:canomap> ${SYSTEM_PYTHON} ${CGAL_MESHES} ${CMAKE_BINARY_DIR}/test-scratch/bundle_numpy)
 add_test(NAME cli.resume COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/resume.sh $<TARGET_FILE:canomap> ${CGAL_MESHES} ${CMAKE_BINARY_DIR}/test-scratch/resume)
-set_tests_properties(cli.bad_inputs cli.bundle_numpy cli.resume PROPERTIES LABELS cli)
-set_tests_properties(cli.bad_inputs PROPERTIES LABELS "cli;unit")
+# "sanitize": also run under ASan + UBSan (make test-sanitize), with the unit tests.
+set_tests_properties(cli.resume PROPERTIES LABELS cli)
+set_tests_properties(cli.bad_inputs cli.bundle_numpy PROPERTIES LABELS "cli;sanitize")

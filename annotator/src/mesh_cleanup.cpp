@@ -30,7 +30,8 @@ WeldedMesh weldVertices(const TriangleMesh& mesh, double tolerance) {
   };
   struct Hash {
     size_t operator()(const std::array<int64_t, 3>& c) const {
-      return std::hash<int64_t>()(c[0] * 73856093LL ^ c[1] * 19349663LL ^ c[2] * 83492791LL);
+      // unsigned: the products wrap instead of overflowing
+      return std::hash<uint64_t>()(uint64_t(c[0]) * 73856093u ^ uint64_t(c[1]) * 19349663u ^ uint64_t(c[2]) * 83492791u);
     }
   };
   std::unordered_map<std::array<int64_t, 3>, std::vector<int32_t>, Hash> grid;
@@ -86,7 +87,7 @@ CleanupReport cleanScan(TriangleMesh& mesh, double relative_weld_tolerance) {
   std::vector<bool> keep(mesh.faceCount(), true);
   struct TripleHash {
     size_t operator()(const std::array<int32_t, 3>& t) const {
-      return std::hash<int64_t>()((int64_t(t[0]) * 2654435761LL) ^ (int64_t(t[1]) * 40503LL) ^ t[2]);
+      return std::hash<uint64_t>()((uint64_t(uint32_t(t[0])) * 2654435761u) ^ (uint64_t(uint32_t(t[1])) * 40503u) ^ uint32_t(t[2]));
     }
   };
   std::unordered_set<std::array<int32_t, 3>, TripleHash> seen;

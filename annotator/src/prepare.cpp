@@ -155,9 +155,14 @@ PrepareReport prepareObject(const fs::path& scan, const fs::path& bundle_dir, co
   report.canonical_vertices = n;
   report.canonical_faces = canonical.faceCount();
   if (n > options.geodesic_vertex_limit)
-    throw InputError(scan, "--vertices", "the canonical mesh has " + std::to_string(n) + " vertices, over the geodesic limit of " +
-                                             std::to_string(options.geodesic_vertex_limit) + " (an N x N float16 matrix of " +
-                                             std::to_string(2.0 * n * n / 1e9).substr(0, 4) + " GB); lower --vertices or raise --geodesic-limit");
+  {
+    char why[256];
+    std::snprintf(why, sizeof why,
+                  "the canonical mesh has %lld vertices, over the geodesic limit of %lld (its N x N float16 matrix would take %.2f GB); "
+                  "lower --vertices or raise --geodesic-limit",
+                  (long long)n, (long long)options.geodesic_vertex_limit, 2.0 * double(n) * double(n) / 1e9);
+    throw InputError(scan, "--vertices", why);
+  }
   canonical.colors = canonicalColors(render, render_to_canonical, n);
   report.diameter_m = vertexDiameter(canonical.vertices);
   say(options, "canonical mesh: %lld vertices, %lld faces%s, diameter %.4f m (%.2f s)", (long long)n, (long long)canonical.faceCount(),
