@@ -165,6 +165,12 @@ PrepareReport prepareObject(const fs::path& scan, const fs::path& bundle_dir, co
   }
   canonical.colors = canonicalColors(render, render_to_canonical, n);
   report.diameter_m = vertexDiameter(canonical.vertices);
+  if (options.target_diameter_m <= 0 && (report.diameter_m > 5.0 || report.diameter_m < 0.005)) {
+    char why[160];
+    std::snprintf(why, sizeof why, "the object is %.4g m across with --units %s: wrong units? (use --units or --diameter)",
+                  report.diameter_m, options.units.c_str());
+    report.warnings.push_back(why);
+  }
   say(options, "canonical mesh: %lld vertices, %lld faces%s, diameter %.4f m (%.2f s)", (long long)n, (long long)canonical.faceCount(),
       simplified ? " (simplified)" : "", report.diameter_m, timer.done("simplify"));
 

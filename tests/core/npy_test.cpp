@@ -13,8 +13,9 @@ namespace {
 
 namespace fs = std::filesystem;
 
-int python(const std::string& code) {
-  const fs::path script = test::scratchDir("npy_py") / "check.py";
+// Runs `code` with Debian's python3 from `dir` (each test has its own: ctest runs them in parallel).
+int python(const fs::path& dir, const std::string& code) {
+  const fs::path script = dir / "check.py";
   std::ofstream(script) << code;
   return std::system(("/usr/bin/python3 " + script.string()).c_str());
 }
@@ -32,7 +33,7 @@ TEST(Npy, NumpyReadsWhatWeWrite) {
   for (int i = 0; i < 9; ++i) mapped.as<_Float16>()[i] = _Float16(float(i));
   mapped.flush();
   const std::string d = dir.string();
-  EXPECT_EQ(python("import numpy as np\n"
+  EXPECT_EQ(python(dir, "import numpy as np\n"
                    "a = np.load('" + d + "/f32.npy'); assert a.dtype == np.float32 and a.shape == (2, 3), a\n"
                    "assert (a.ravel() == np.arange(6) * 0.5).all()\n"
                    "b = np.load('" + d + "/i32.npy'); assert b.dtype == np.int32 and b.shape == (3,) and list(b) == [3, -1, 7]\n"
@@ -44,7 +45,7 @@ TEST(Npy, NumpyReadsWhatWeWrite) {
 
 TEST(Npy, WeReadWhatNumpyWrites) {
   const fs::path dir = test::scratchDir("npy_read");
-  ASSERT_EQ(python("import numpy as np\n"
+  ASSERT_EQ(python(dir, "import numpy as np\n"
                    "np.save('" + dir.string() + "/a.npy', np.arange(12, dtype=np.float64).reshape(3, 4))\n"
                    "np.save('" + dir.string() + "/b.npy', np.array([1, 2, 3], dtype=np.int64))\n"
                    "np.save('" + dir.string() + "/f.npy', np.asfortranarray(np.ones((2, 3))))\n"),
