@@ -7,14 +7,14 @@ PACKAGES=(
   # toolchain
   cmake g++ make pkg-config
   # numerics and geometry
-  libeigen3-dev libspectra-dev libsuitesparse-dev libopenblas0-pthread
+  libeigen3-dev libspectra-dev libsuitesparse-dev libblas-dev libopenblas0-pthread
   libcgal-dev libgmp-dev libmpfr-dev libboost-dev libnanoflann-dev libtbb-dev
   # mesh and file I/O
   libassimp-dev libtinygltf-dev libstb-dev nlohmann-json3-dev libssl-dev
   # command line
   libcli11-dev
   # tests and benchmarks
-  libgtest-dev libgmock-dev libbenchmark-dev python3-numpy python3-scipy
+  libgtest-dev libgmock-dev libbenchmark-dev python3-numpy python3-scipy time
   # real meshes used as test inputs (not written by us)
   libcgal-demo assimp-testmodels
 )
