@@ -51,9 +51,7 @@ int main(int argc, char** argv) {
   const canomap::Laplacian lap = canomap::buildLaplacian(mesh.vertices, mesh.faces);
   const double t_laplacian = since(t);
   Eigen::saveMarket(lap.stiffness, (out / "L.mtx").string());
-  Eigen::SparseMatrix<double> mass(n, n);
-  for (int64_t i = 0; i < n; ++i) mass.insert(i, i) = lap.mass[i];
-  Eigen::saveMarket(mass, (out / "M.mtx").string());
+  Eigen::saveMarket(lap.massMatrix(), (out / "M.mtx").string());
 
   canomap::LboOptions lbo_options;
   lbo_options.eigenpairs = k;

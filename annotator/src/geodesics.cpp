@@ -52,12 +52,7 @@ HeatGeodesicSolver::HeatGeodesicSolver(const Laplacian& lap, const HeatGeodesicO
       s.gradient(f, 2 * c + 1) = g.y();
     }
   }
-  SparseMatrix mass(n, n);
-  {
-    std::vector<Eigen::Triplet<double>> t;
-    for (Eigen::Index i = 0; i < n; ++i) t.emplace_back(i, i, lap.mass[i]);
-    mass.setFromTriplets(t.begin(), t.end());
-  }
+  const SparseMatrix mass = lap.massMatrix();
   const SparseMatrix heat = mass + s.t * lap.stiffness;
   s.heat.compute(heat);
   if (s.heat.info() != Eigen::Success) throw Error("heat method: M + tL is not positive definite (broken mesh?)");

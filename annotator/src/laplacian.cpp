@@ -169,6 +169,14 @@ Laplacian buildLaplacian(const Vertices& vertices, const Faces& faces, const Lap
   return out;
 }
 
+Eigen::SparseMatrix<double> Laplacian::massMatrix() const {
+  Eigen::SparseMatrix<double> m(mass.size(), mass.size());
+  m.reserve(Eigen::VectorXi::Constant(mass.size(), 1));
+  for (Eigen::Index i = 0; i < mass.size(); ++i) m.insert(i, i) = mass[i];
+  m.makeCompressed();
+  return m;
+}
+
 Components connectedComponents(int64_t vertex_count, const Faces& faces) {
   std::vector<int64_t> parent(vertex_count);
   std::iota(parent.begin(), parent.end(), 0);

@@ -60,12 +60,7 @@ LboBasis computeLbo(const Laplacian& lap, const LboOptions& options) {
   LboBasis out;
   out.shift = options.relative_shift * 4.0 * std::numbers::pi / area;
 
-  SparseMatrix mass(n, n);
-  {
-    std::vector<Eigen::Triplet<double>> t;
-    for (Eigen::Index i = 0; i < n; ++i) t.emplace_back(i, i, lap.mass[i]);
-    mass.setFromTriplets(t.begin(), t.end());
-  }
+  const SparseMatrix mass = lap.massMatrix();
 
   EigenSolverKind kind = options.solver;
   if (kind == EigenSolverKind::Auto) kind = (n <= 600 || 4 * k >= n) ? EigenSolverKind::Dense : EigenSolverKind::BlockKrylov;

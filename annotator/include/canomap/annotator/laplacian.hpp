@@ -25,6 +25,7 @@ struct Laplacian {
   double mean_edge_length = 0;  // of the input mesh, m
   int64_t flips = 0;            // edge flips done to reach the intrinsic Delaunay triangulation
   int64_t vertexCount() const { return mass.size(); }
+  Eigen::SparseMatrix<double> massMatrix() const;  // diag(mass)
 };
 
 Laplacian buildLaplacian(const Vertices& vertices, const Faces& faces, const LaplacianOptions& options = {});
