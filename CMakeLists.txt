@@ -29,7 +29,9 @@ find_package(TBB REQUIRED)
 find_package(nanoflann REQUIRED)
 find_package(OpenSSL REQUIRED)
 find_package(Threads REQUIRED)
-find_package(BLAS REQUIRED)  # libblas.so.3: OpenBLAS through Debian's alternatives (install-deps.sh)
+find_package(BLAS REQUIRED)
+find_path(STB_INCLUDE_DIR stb_image_write.h PATH_SUFFIXES stb REQUIRED)  # libstb-dev
+find_library(STB_LIBRARY stb REQUIRED)  # libblas.so.3: OpenBLAS through Debian's alternatives (install-deps.sh)
 # SuiteSparse ships no CMake or pkg-config files on Debian 12: find CHOLMOD by hand.
 find_path(CHOLMOD_INCLUDE_DIR cholmod.h PATH_SUFFIXES suitesparse REQUIRED)
 find_library(CHOLMOD_LIBRARY cholmod REQUIRED)

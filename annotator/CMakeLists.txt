@@ -7,6 +7,7 @@ add_library(canomap_annotator
   src/lbo.cpp
   src/mesh_cleanup.cpp
   src/prepare.cpp
+  src/preview.cpp
   src/simplify.cpp
   src/symmetry.cpp)
 target_include_directories(canomap_annotator PUBLIC include PRIVATE src)

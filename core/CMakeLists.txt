@@ -4,6 +4,7 @@ add_library(canomap_core
   src/error.cpp
   src/files.cpp
   src/gltf_schema.cpp
+  src/image.cpp
   src/kdtree.cpp
   src/mesh.cpp
   src/mesh_io.cpp
@@ -16,4 +17,5 @@ add_library(canomap_core
 target_include_directories(canomap_core PUBLIC include PRIVATE src)
 target_link_libraries(canomap_core
   PUBLIC Eigen3::Eigen
-  PRIVATE CGAL::CGAL assimp::assimp nlohmann_json::nlohmann_json nanoflann::nanoflann OpenSSL::Crypto ${CMAKE_DL_LIBS})
+  PRIVATE CGAL::CGAL assimp::assimp nlohmann_json::nlohmann_json ${STB_LIBRARY} nanoflann::nanoflann OpenSSL::Crypto ${CMAKE_DL_LIBS})
+target_include_directories(canomap_core SYSTEM PRIVATE ${STB_INCLUDE_DIR})

@@ -219,6 +219,14 @@ PrepareReport prepareObject(const fs::path& scan, const fs::path& bundle_dir, co
       last_save = std::chrono::steady_clock::now();
     });
     geodesics->flush();
+    {
+      Eigen::Index far_x;
+      canonical.vertices.col(0).maxCoeff(&far_x);
+      Eigen::VectorXd distance(n);
+      const _Float16* row = geodesics->as<_Float16>() + far_x * n;
+      for (int64_t i = 0; i < n; ++i) distance[i] = std::isfinite(float(row[i])) ? float(row[i]) : 0.0;
+      detail::writePreview(bundle.dir() / "preview.png", canonical.vertices, canonical.faces, distance);
+    }
     geodesics.reset();
     const double geodesic_seconds = timer.done("geodesics");
     say(options, "geodesics: %lld x %lld float16, heat method (%.1f s, %.0f sources/s)", (long long)n, (long long)n, geodesic_seconds,

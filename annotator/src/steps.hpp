@@ -2,6 +2,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <filesystem>
 #include <vector>
 
 #include "canomap/annotator/prepare.hpp"
@@ -30,5 +31,8 @@ TriangleMesh simplifyMesh(const Vertices& v, const Faces& f, int64_t target_vert
 
 // For each query point: the corner nearest to its closest point on the mesh surface.
 std::vector<int32_t> closestSurfaceVertex(const Vertices& mesh_vertices, const Faces& mesh_faces, const Vertices& queries);
+
+// preview.png: three views of the mesh (from +z, -y and +x of its frame), coloured by `scalar`.
+void writePreview(const std::filesystem::path& path, const Vertices& v, const Faces& f, const Eigen::VectorXd& scalar);
 
 }  // namespace canomap::detail

@@ -74,6 +74,11 @@ def check(bundle):
     assert r2c.min() >= 0 and r2c.max() < n
     assert len(np.unique(r2c)) > 0.9 * n, "many canonical vertices are seen by no render vertex"
 
+    png = open(os.path.join(bundle, "preview.png"), "rb").read()
+    assert png[:8] == b"\x89PNG\r\n\x1a\n" and png[12:16] == b"IHDR", "preview.png is not a PNG"
+    width, height = int.from_bytes(png[16:20], "big"), int.from_bytes(png[20:24], "big")
+    assert (width, height) == (960, 320), (width, height)
+
     if info["symmetry"]["enabled"]:
         sym = np.load(os.path.join(bundle, "symmetry.npy"))
         assert sym.dtype == np.int32 and sym.shape == (n,)

@@ -127,3 +127,24 @@ TEST(Ply, WriteThenReadIsExact) {
 
 }  // namespace
 }  // namespace canomap
+
+#include "canomap/core/image.hpp"
+
+namespace canomap {
+namespace {
+
+TEST(Png, WriteThenReadIsExact) {
+  RgbImage image(7, 5, 0);
+  for (int y = 0; y < 5; ++y)
+    for (int x = 0; x < 7; ++x) image.at(x, y)[0] = static_cast<uint8_t>(10 * x + y), image.at(x, y)[2] = 200;
+  const std::filesystem::path file = test::scratchDir("png") / "image.png";
+  writePng(file, image);
+  const RgbImage back = readPng(file);
+  EXPECT_EQ(back.width, 7);
+  EXPECT_EQ(back.height, 5);
+  EXPECT_EQ(back.pixels, image.pixels);
+  EXPECT_THROW(readPng(test::assimpModelDir() / "PLY/cube.ply"), InputError);
+}
+
+}  // namespace
+}  // namespace canomap

@@ -10,6 +10,7 @@
 //   OBJ/lbo_mass.npy             [N] float32, lumped vertex areas (m^2)
 //   OBJ/geodesics.npy            [N, N] float16, metres, symmetric (memory-map it)
 //   OBJ/symmetry.npy             [N] int32 mirror vertex (absent with --no-symmetry)
+//   OBJ/preview.png              the canonical mesh from +z, -y, +x, coloured by geodesic distance
 //
 // All coordinates are metres in the canonical frame.
 #pragma once
