@@ -2,14 +2,11 @@
 
 #include <Eigen/CholmodSupport>
 #include <Eigen/Dense>
-#include <cstdio>
-#include <cstdlib>
 #include <algorithm>
 #include <numeric>
 #include <random>
 
 #include "canomap/core/error.hpp"
-#include "canomap/core/threads.hpp"
 
 extern "C" void dgemm_(const char* transa, const char* transb, const int* m, const int* n, const int* k, const double* alpha,
                        const double* a, const int* lda, const double* b, const int* ldb, const double* beta, double* c,
@@ -117,7 +114,6 @@ BlockKrylovResult lowestEigenpairs(const Eigen::SparseMatrix<double>& L, const E
   for (result.restarts = 0; result.restarts <= options.max_restarts; ++result.restarts) {
     while (nv <= m_max) {  // Z gets Op of block nv - b; V gets block nv
       Matrix w = solver.solve(mass.asDiagonal() * v.middleCols(nv - b, b));
-      ++result.block_solves;
       z.middleCols(nv - b, b) = w;
       orthogonalizeAgainst(v.leftCols(nv), w, mass, rng);
       v.middleCols(nv, b) = w;

@@ -18,7 +18,6 @@ struct BlockKrylovResult {
   Eigen::VectorXd eigenvalues;
   Eigen::MatrixXd eigenvectors;  // M-orthonormal columns
   int restarts = 0;
-  int block_solves = 0;
   double max_residual = 0;
 };
 

@@ -219,6 +219,9 @@ PrepareReport prepareObject(const fs::path& scan, const fs::path& bundle_dir, co
       last_save = std::chrono::steady_clock::now();
     });
     geodesics->flush();
+    const double geodesic_seconds = timer.done("geodesics");
+    say(options, "geodesics: %lld x %lld float16, heat method (%.1f s, %.0f sources/s)", (long long)n, (long long)n, geodesic_seconds,
+        n / std::max(geodesic_seconds, 1e-9));
     {
       Eigen::Index far_x;
       canonical.vertices.col(0).maxCoeff(&far_x);
@@ -228,9 +231,7 @@ PrepareReport prepareObject(const fs::path& scan, const fs::path& bundle_dir, co
       detail::writePreview(bundle.dir() / "preview.png", canonical.vertices, canonical.faces, distance);
     }
     geodesics.reset();
-    const double geodesic_seconds = timer.done("geodesics");
-    say(options, "geodesics: %lld x %lld float16, heat method (%.1f s, %.0f sources/s)", (long long)n, (long long)n, geodesic_seconds,
-        n / std::max(geodesic_seconds, 1e-9));
+    timer.done("preview");
 
     json symmetry_json = {{"enabled", false}};
     if (options.symmetry) {
