@@ -30,6 +30,8 @@ find_package(nanoflann REQUIRED)
 find_package(OpenSSL REQUIRED)
 find_package(Threads REQUIRED)
 find_package(BLAS REQUIRED)
+find_package(OpenImageIO CONFIG REQUIRED)  # needs openimageio-tools installed (its config lists them)
+find_package(embree 3.13 CONFIG REQUIRED)
 find_path(STB_INCLUDE_DIR stb_image_write.h PATH_SUFFIXES stb REQUIRED)  # libstb-dev
 find_library(STB_LIBRARY stb REQUIRED)  # libblas.so.3: OpenBLAS through Debian's alternatives (install-deps.sh)
 # SuiteSparse ships no CMake or pkg-config files on Debian 12: find CHOLMOD by hand.

@@ -7,10 +7,11 @@ add_library(canomap_annotator
   src/lbo.cpp
   src/mesh_cleanup.cpp
   src/prepare.cpp
+  src/raycast.cpp
   src/preview.cpp
   src/simplify.cpp
   src/symmetry.cpp)
 target_include_directories(canomap_annotator PUBLIC include PRIVATE src)
 target_link_libraries(canomap_annotator
   PUBLIC canomap_core
-  PRIVATE CGAL::CGAL canomap_cholmod BLAS::BLAS nlohmann_json::nlohmann_json TBB::tbb Threads::Threads)
+  PRIVATE CGAL::CGAL embree canomap_cholmod BLAS::BLAS nlohmann_json::nlohmann_json TBB::tbb Threads::Threads)

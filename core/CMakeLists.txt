@@ -1,6 +1,7 @@
 configure_file(src/version.cpp.in ${CMAKE_CURRENT_BINARY_DIR}/version.cpp @ONLY)
 
 add_library(canomap_core
+  src/camera.cpp
   src/error.cpp
   src/files.cpp
   src/gltf_schema.cpp
@@ -17,5 +18,5 @@ add_library(canomap_core
 target_include_directories(canomap_core PUBLIC include PRIVATE src)
 target_link_libraries(canomap_core
   PUBLIC Eigen3::Eigen
-  PRIVATE CGAL::CGAL assimp::assimp nlohmann_json::nlohmann_json ${STB_LIBRARY} nanoflann::nanoflann OpenSSL::Crypto ${CMAKE_DL_LIBS})
+  PRIVATE CGAL::CGAL assimp::assimp nlohmann_json::nlohmann_json OpenImageIO::OpenImageIO ${STB_LIBRARY} nanoflann::nanoflann OpenSSL::Crypto ${CMAKE_DL_LIBS})
 target_include_directories(canomap_core SYSTEM PRIVATE ${STB_INCLUDE_DIR})

@@ -41,7 +41,7 @@ endfunction()
 
 include(GoogleTest)
 canomap_unit_test(core_tests core/npy_test.cpp core/mesh_io_test.cpp)
-canomap_unit_test(annotator_unit_tests annotator/mesh_cleanup_test.cpp annotator/laplacian_test.cpp annotator/symmetry_test.cpp)
+canomap_unit_test(annotator_unit_tests annotator/mesh_cleanup_test.cpp annotator/laplacian_test.cpp annotator/symmetry_test.cpp annotator/raycast_test.cpp)
 canomap_accuracy_test(annotator_accuracy_tests annotator/sphere_test.cpp annotator/armadillo_test.cpp)
 
 # Whole-CLI tests: a real prepare, its bundle read by NumPy, and bad inputs.

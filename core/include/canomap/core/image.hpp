@@ -1,4 +1,5 @@
-// 8-bit RGB images and PNG files (stb_image_write / stb_image from Debian's libstb).
+// Images on disk: 8-bit RGB and grey PNG (stb from Debian's libstb), 16-bit PNG and EXR
+// (OpenImageIO). Every write is atomic (temporary file + rename).
 #pragma once
 
 #include <cstdint>
@@ -17,5 +18,27 @@ struct RgbImage {
 
 void writePng(const std::filesystem::path& path, const RgbImage& image);  // atomic
 RgbImage readPng(const std::filesystem::path& path);                      // InputError if unreadable
+
+// A single-channel image of any pixel type, row-major.
+template <typename T>
+struct Plane {
+  int width = 0, height = 0;
+  std::vector<T> pixels;
+  Plane() = default;
+  Plane(int w, int h, T fill = T{}) : width(w), height(h), pixels(size_t(w) * h, fill) {}
+  T& at(int x, int y) { return pixels[size_t(y) * width + x]; }
+  const T& at(int x, int y) const { return pixels[size_t(y) * width + x]; }
+};
+
+void writePngGray(const std::filesystem::path& path, const Plane<uint8_t>& image);
+Plane<uint8_t> readPngGray(const std::filesystem::path& path);  // any PNG, converted to grey
+void writePng16(const std::filesystem::path& path, const Plane<uint16_t>& image);
+Plane<uint16_t> readPng16(const std::filesystem::path& path);  // InputError unless 16-bit grey
+// EXR (ZIP compressed): float32, or uint32 for exact integer maps such as vertex ids.
+void writeExr(const std::filesystem::path& path, const Plane<float>& image);
+void writeExr(const std::filesystem::path& path, const Plane<uint32_t>& image);
+// Channel `channel` of any image OpenImageIO reads, as float (EXR depth, PNG, ...).
+Plane<float> readImageChannel(const std::filesystem::path& path, int channel = 0);
+Plane<uint32_t> readExrUint(const std::filesystem::path& path);
 
 }  // namespace canomap
