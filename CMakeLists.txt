@@ -43,6 +43,7 @@ target_link_libraries(canomap_cholmod INTERFACE ${CHOLMOD_LIBRARY})
 
 add_subdirectory(core)
 add_subdirectory(annotator)
+add_subdirectory(generator)
 add_subdirectory(cli)
 
 if(CANOMAP_BUILD_TESTS)

@@ -1,4 +1,6 @@
 add_library(canomap_annotator
+  src/annotate.cpp
+  src/annotate_dataset.cpp
   src/block_lanczos.cpp
   src/bundle.cpp
   src/frame.cpp

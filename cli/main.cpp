@@ -4,7 +4,9 @@
 #include <cstdio>
 #include <iostream>
 
+#include "canomap/annotator/annotate.hpp"
 #include "canomap/annotator/prepare.hpp"
+#include "canomap/generator/generate.hpp"
 #include "canomap/core/error.hpp"
 #include "canomap/core/progress.hpp"
 #include "canomap/core/version.hpp"
@@ -67,6 +69,49 @@ int main(int argc, char** argv) {
   info->add_option("OBJ", info_dir, "Object bundle folder")->required()->check(CLI::ExistingDirectory);
   info->add_flag("--verify", verify, "Check every file's size and SHA-256 against object.json");
 
+  canomap::GenerateOptions gen;
+  std::string gen_resolution, gen_shard, gen_split;
+  int gen_samples = 0;
+  auto* generate = app.add_subcommand("generate", "Object bundles -> synthetic BOP dataset: C++ scene randomizer, headless Blender workers, Embree annotation");
+  generate->add_option("OBJ", gen.objects, "Object bundles made by canomap prepare (obj_id 1, 2, ... in this order)")->required()->check(CLI::ExistingDirectory);
+  generate->add_option("-o,--output", gen.output, "Dataset folder (BOP layout)")->required();
+  generate->add_option("--scene", gen.scene, "Scene: a name in scenes/ (tabletop, clutter-lowlight) or a scene JSON file")->capture_default_str();
+  generate->add_option("-n,--frames", gen.frames, "Number of frames in the dataset")->check(CLI::Range(int64_t{1}, int64_t{100'000'000}))->capture_default_str();
+  generate->add_option("--seed", gen.seed, "Dataset seed: frame f is drawn from (seed, f) alone")->capture_default_str();
+  generate->add_option("--workers", gen.workers, "Blender processes (0: one per 2 cores)")->check(CLI::NonNegativeNumber)->capture_default_str();
+  generate->add_option("--resolution", gen_resolution, "WxH, overriding the scene's (K is rescaled)");
+  generate->add_option("--samples", gen_samples, "Cycles samples per pixel, overriding the scene's")->check(CLI::Range(1, 65536));
+  generate->add_option("--split", gen_split, "Split folder name, overriding the scene's (train_pbr)");
+  generate->add_option("--shard", gen_shard, "Render only frames f % N == I: I/N, auto (Slurm array) or auto/N (Slurm or Kubernetes Indexed Job)");
+  generate->add_flag("--resume", gen.resume, "Continue a dataset: frames whose files are complete are skipped");
+  generate->add_option("--blender", gen.blender, "Blender executable")->capture_default_str();
+  generate->add_option("--frame-timeout", gen.frame_timeout_s, "Seconds before a silent worker is killed and its frame retried")->check(CLI::PositiveNumber)->capture_default_str();
+  generate->add_option("--recycle", gen.recycle_every, "Restart each Blender worker after this many frames")->check(CLI::PositiveNumber)->capture_default_str();
+  generate->add_option("--keypoints", gen.annotate.keypoints, "CSE keypoints per instance (0: every visible pixel)")->check(CLI::NonNegativeNumber)->capture_default_str();
+  generate->add_option("--coverage", gen.annotate.coverage_samples, "Also write S x S-ray coverage maps (anti-aliased masks) when S > 1")->check(CLI::Range(1, 16))->capture_default_str();
+  generate->add_flag("--index-pass", gen.keep_index_pass, "Keep Blender's object-index pass in canomap/index/ (for checking masks)");
+  generate->add_flag("-q,--quiet", gen.quiet, "No progress output");
+
+  std::string ann_data, ann_split = "train_pbr";
+  canomap::AnnotateOptions ann;
+  bool ann_check = false, ann_quiet = false;
+  auto* annotate = app.add_subcommand("annotate", "Re-annotate (or --check) a dataset's frames from their frame specs with Embree");
+  annotate->add_option("DATA", ann_data, "Dataset folder")->required()->check(CLI::ExistingDirectory);
+  annotate->add_option("--split", ann_split, "Split folder")->capture_default_str();
+  annotate->add_option("--keypoints", ann.keypoints, "CSE keypoints per instance (0: every visible pixel)")->check(CLI::NonNegativeNumber)->capture_default_str();
+  annotate->add_option("--coverage", ann.coverage_samples, "Also write S x S-ray coverage maps when S > 1")->check(CLI::Range(1, 16))->capture_default_str();
+  annotate->add_option("-j,--threads", ann.threads, "Threads (0: all cores)")->check(CLI::NonNegativeNumber)->capture_default_str();
+  annotate->add_flag("--check", ann_check, "Only validate: files present and parseable, ids consistent, masks and boxes agree, vertex ids in range");
+  annotate->add_flag("-q,--quiet", ann_quiet, "No progress output");
+
+  std::vector<std::string> merge_shards;
+  std::string merge_out;
+  bool merge_quiet = false;
+  auto* merge = app.add_subcommand("merge", "Join datasets generated as shards into one");
+  merge->add_option("SHARD", merge_shards, "Shard dataset folders")->required()->check(CLI::ExistingDirectory);
+  merge->add_option("-o,--output", merge_out, "Merged dataset folder (may be one of the shards)")->required();
+  merge->add_flag("-q,--quiet", merge_quiet, "No progress output");
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {
@@ -91,6 +136,41 @@ int main(int argc, char** argv) {
     }
     if (*info) {
       std::cout << canomap::describeBundle(info_dir, verify);
+      return 0;
+    }
+    if (*generate) {
+      if (!gen_resolution.empty()) {
+        int w = 0, h = 0;
+        char x = 0;
+        if (std::sscanf(gen_resolution.c_str(), "%d%c%d", &w, &x, &h) != 3 || (x != 'x' && x != 'X') || w < 8 || h < 8 || w > 16384 || h > 16384) {
+          std::fprintf(stderr, "canomap: error: --resolution: expected WxH (8..16384), got %s (see canomap --help)\n", gen_resolution.c_str());
+          return 2;
+        }
+        gen.resolution = std::make_pair(w, h);
+      }
+      if (gen_samples > 0) gen.samples = gen_samples;
+      if (!gen_split.empty()) gen.split = gen_split;
+      if (!gen_shard.empty()) std::tie(gen.shard_index, gen.shard_count) = canomap::parseShard(gen_shard);
+      const canomap::GenerateReport r = canomap::generateDataset(gen);
+      std::printf("generated %lld frames into %s (%lld already there, %lld failed) in %.1f s: %.2f frames/min\n", (long long)r.rendered,
+                  gen.output.c_str(), (long long)r.skipped, (long long)r.failed, r.wall_s, r.wall_s > 0 ? 60.0 * r.rendered / r.wall_s : 0.0);
+      if (r.rendered > 0)
+        std::printf("  per frame: %.2f s in Cycles, %.2f s in the worker, %.2f s annotating, %.2f s in all (overhead outside Cycles %.1f%%); %d worker restarts\n",
+                    r.cycles_s / r.rendered, r.worker_s / r.rendered, r.annotate_s / r.rendered, r.frame_s / r.rendered,
+                    100.0 * (r.frame_s - r.cycles_s) / std::max(1e-9, r.frame_s), r.worker_restarts);
+      for (const auto& e : r.errors) std::fprintf(stderr, "canomap: error: %s\n", e.c_str());
+      return r.failed > 0 ? 1 : 0;
+    }
+    if (*annotate) {
+      const canomap::DatasetReport r = ann_check ? canomap::checkDataset(ann_data, ann_split, ann_quiet)
+                                                 : canomap::annotateDataset(ann_data, ann_split, ann, ann_quiet);
+      for (const auto& e : r.errors) std::fprintf(stderr, "canomap: error: %s\n", e.c_str());
+      std::printf("%s %d frames: %d with problems\n", ann_check ? "checked" : "annotated", r.frames, r.failed);
+      return r.errors.empty() ? 0 : 1;
+    }
+    if (*merge) {
+      std::vector<std::filesystem::path> shards(merge_shards.begin(), merge_shards.end());
+      canomap::mergeDatasets(shards, merge_out, merge_quiet);
       return 0;
     }
   } catch (const canomap::Interrupted&) {

@@ -4,6 +4,8 @@ add_library(canomap_core
   src/camera.cpp
   src/error.cpp
   src/files.cpp
+  src/frame_spec.cpp
+  src/json_fields.cpp
   src/gltf_schema.cpp
   src/image.cpp
   src/kdtree.cpp
@@ -17,6 +19,6 @@ add_library(canomap_core
   ${CMAKE_CURRENT_BINARY_DIR}/version.cpp)
 target_include_directories(canomap_core PUBLIC include PRIVATE src)
 target_link_libraries(canomap_core
-  PUBLIC Eigen3::Eigen
+  PUBLIC Eigen3::Eigen nlohmann_json::nlohmann_json
   PRIVATE CGAL::CGAL assimp::assimp nlohmann_json::nlohmann_json OpenImageIO::OpenImageIO ${STB_LIBRARY} nanoflann::nanoflann OpenSSL::Crypto ${CMAKE_DL_LIBS})
 target_include_directories(canomap_core SYSTEM PRIVATE ${STB_INCLUDE_DIR})

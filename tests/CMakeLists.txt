@@ -51,3 +51,8 @@ add_test(NAME cli.resume COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/resume.sh 
 # "sanitize": also run under ASan + UBSan (make test-sanitize), with the unit tests.
 set_tests_properties(cli.resume PROPERTIES LABELS cli)
 set_tests_properties(cli.bad_inputs cli.bundle_numpy PROPERTIES LABELS "cli;sanitize")
+
+# The real renderer: canomap generate with headless Blender at tiny sizes (label "blender").
+add_executable(generator_blender_tests generator/blender_agreement_test.cpp)
+target_link_libraries(generator_blender_tests PRIVATE canomap_test_support canomap_annotator canomap_core)
+gtest_discover_tests(generator_blender_tests PROPERTIES LABELS blender DISCOVERY_TIMEOUT 60)

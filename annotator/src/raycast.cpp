@@ -1,6 +1,7 @@
 #include "canomap/annotator/raycast.hpp"
 
 #include <embree3/rtcore.h>
+#include <tbb/blocked_range.h>
 #include <tbb/blocked_range2d.h>
 #include <tbb/parallel_for.h>
 #include <tbb/task_arena.h>
@@ -150,6 +151,37 @@ PixelHits RayCaster::cast(const CameraIntrinsics& camera, const Pose& T_world_ca
     });
   });
   return hits;
+}
+
+std::vector<std::pair<int32_t, float>> RayCaster::castPoints(const CameraIntrinsics& camera, const Pose& T_world_cam,
+                                                             const std::vector<Eigen::Vector2d>& points, uint32_t ray_mask) const {
+  if (!impl_->committed) throw Error("RayCaster::castPoints before commit");
+  std::vector<std::pair<int32_t, float>> out(points.size(), {-1, 0.f});
+  const Eigen::Matrix3d R = T_world_cam.linear();
+  const Eigen::Vector3d o = T_world_cam.translation();
+  impl_->arena->execute([&] {
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, points.size(), 256), [&](const tbb::blocked_range<size_t>& r) {
+      RTCIntersectContext context;
+      rtcInitIntersectContext(&context);
+      for (size_t i = r.begin(); i != r.end(); ++i) {
+        const Eigen::Vector3d d = R * camera.rayDirection(points[i].x(), points[i].y());
+        RTCRayHit rh;
+        rh.ray.org_x = float(o.x()), rh.ray.org_y = float(o.y()), rh.ray.org_z = float(o.z());
+        rh.ray.dir_x = float(d.x()), rh.ray.dir_y = float(d.y()), rh.ray.dir_z = float(d.z());
+        rh.ray.tnear = 0.f;
+        rh.ray.tfar = std::numeric_limits<float>::infinity();
+        rh.ray.time = 0.f;
+        rh.ray.mask = ray_mask;
+        rh.ray.id = 0;
+        rh.ray.flags = 0;
+        rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
+        rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
+        rtcIntersect1(impl_->scene, &context, &rh);
+        if (rh.hit.geomID != RTC_INVALID_GEOMETRY_ID) out[i] = {int32_t(rh.hit.geomID), rh.ray.tfar};
+      }
+    });
+  });
+  return out;
 }
 
 std::vector<float> RayCaster::coverage(const CameraIntrinsics& camera, const Pose& T_world_cam, PixelRect rect, int mesh, int samples_per_axis,

@@ -43,6 +43,11 @@ class RayCaster {
   // whose group_mask shares a bit with `ray_mask` are seen (e.g. one object alone).
   PixelHits cast(const CameraIntrinsics& camera, const Pose& T_world_cam, PixelRect rect, uint32_t ray_mask = 0xFFFFFFFFu) const;
 
+  // One ray through each sub-pixel position (u, v) (pixel centres at integers). Returns, per
+  // point, the mesh hit (-1 for none) and the z-depth of the hit.
+  std::vector<std::pair<int32_t, float>> castPoints(const CameraIntrinsics& camera, const Pose& T_world_cam,
+                                                    const std::vector<Eigen::Vector2d>& points, uint32_t ray_mask = 0xFFFFFFFFu) const;
+
   // Fraction of S x S stratified rays in each pixel of `rect` whose first hit is mesh `mesh`
   // (anti-aliased coverage, comparable to a renderer's pixel filter).
   std::vector<float> coverage(const CameraIntrinsics& camera, const Pose& T_world_cam, PixelRect rect, int mesh, int samples_per_axis,

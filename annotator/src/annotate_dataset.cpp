@@ -1,0 +1,264 @@
+// Whole-dataset passes: re-annotating every frame, and validating a dataset's files.
+#include <algorithm>
+#include <cstdio>
+#include <set>
+
+#include "canomap/annotator/annotate.hpp"
+#include "canomap/core/error.hpp"
+#include "canomap/core/image.hpp"
+#include "canomap/core/json_fields.hpp"
+#include "canomap/core/progress.hpp"
+
+namespace canomap {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+namespace {
+
+std::vector<fs::path> sceneDirs(const fs::path& data_dir, const std::string& split) {
+  const fs::path dir = data_dir / split;
+  if (!fs::is_directory(dir)) throw InputError(dir, "", "no such split folder");
+  std::vector<fs::path> scenes;
+  for (const auto& e : fs::directory_iterator(dir))
+    if (e.is_directory() && e.path().filename().string().size() == 6) scenes.push_back(e.path());
+  std::sort(scenes.begin(), scenes.end());
+  return scenes;
+}
+
+std::vector<std::string> stemsIn(const fs::path& dir, const std::string& ext) {
+  std::vector<std::string> stems;
+  if (!fs::is_directory(dir)) return stems;
+  for (const auto& e : fs::directory_iterator(dir)) {
+    const std::string name = e.path().filename().string();
+    if (name[0] != '.' && e.path().extension() == ext) stems.push_back(e.path().stem().string());
+  }
+  std::sort(stems.begin(), stems.end());
+  return stems;
+}
+
+fs::path rgbFile(const fs::path& scene, const std::string& stem) {
+  const fs::path jpg = scene / "rgb" / (stem + ".jpg");
+  return fs::exists(jpg) ? jpg : scene / "rgb" / (stem + ".png");
+}
+
+// Decodes pycocotools' compressed RLE string into a row-major mask.
+std::vector<uint8_t> decodeRle(const std::string& s, int width, int height, const std::string& where) {
+  std::vector<int64_t> counts;
+  size_t p = 0;
+  while (p < s.size()) {
+    int64_t x = 0;
+    int k = 0;
+    bool more = true;
+    while (more) {
+      if (p >= s.size()) throw Error(where + ": truncated RLE string");
+      const int64_t c = int64_t(s[p]) - 48;
+      x |= (c & 0x1f) << (5 * k);
+      more = c & 0x20;
+      ++p, ++k;
+      if (!more && (c & 0x10)) x |= -1ll << (5 * k);
+    }
+    if (counts.size() > 2) x += counts[counts.size() - 2];
+    counts.push_back(x);
+  }
+  std::vector<uint8_t> mask(size_t(width) * height, 0);
+  int64_t at = 0;
+  uint8_t value = 0;
+  for (int64_t c : counts) {
+    if (c < 0 || at + c > int64_t(mask.size())) throw Error(where + ": RLE runs do not fit the image");
+    for (int64_t i = 0; i < c; ++i, ++at) mask[size_t(at % height) * width + size_t(at / height)] = value;
+    value ^= 1;
+  }
+  if (at != int64_t(mask.size())) throw Error(where + ": RLE covers " + std::to_string(at) + " of " + std::to_string(mask.size()) + " pixels");
+  return mask;
+}
+
+}  // namespace
+
+DatasetReport annotateDataset(const fs::path& data_dir, const std::string& split, const AnnotateOptions& options, bool quiet) {
+  const DatasetModels models = loadDatasetModels(data_dir);
+  DatasetReport report;
+  const std::vector<fs::path> scenes = sceneDirs(data_dir, split);
+  int64_t total = 0;
+  for (const auto& s : scenes) total += int64_t(stemsIn(s / "rgb", ".png").size() + stemsIn(s / "rgb", ".jpg").size());
+  ProgressBar bar("annotate", total, "frames", !quiet);
+  for (const fs::path& scene : scenes) {
+    std::set<std::string> stems;
+    for (const auto& st : stemsIn(scene / "rgb", ".png")) stems.insert(st);
+    for (const auto& st : stemsIn(scene / "rgb", ".jpg")) stems.insert(st);
+    for (const std::string& stem : stems) {
+      throwIfInterrupted();
+      ++report.frames;
+      try {
+        const fs::path spec_file = scene / "canomap" / "specs" / (stem + ".json");
+        if (!fs::exists(spec_file)) throw InputError(spec_file, "", "missing: " + rgbFile(scene, stem).string() + " has no frame spec");
+        const FrameSpec spec = readFrameSpec(spec_file);
+        if (imageStem(spec.im_id) != stem) throw InputError(spec_file, "im_id", "is " + std::to_string(spec.im_id) + ", the file is " + stem);
+        const RgbImage rgb = readPng(rgbFile(scene, stem));  // a truncated image fails here, naming itself
+        if (rgb.width != spec.camera.width || rgb.height != spec.camera.height)
+          throw InputError(rgbFile(scene, stem), "", "is " + std::to_string(rgb.width) + "x" + std::to_string(rgb.height) + ", the spec says " +
+                                                         std::to_string(spec.camera.width) + "x" + std::to_string(spec.camera.height));
+        annotateFrame(scene, spec, models, options);
+      } catch (const Interrupted&) {
+        throw;
+      } catch (const InputError& e) {
+        ++report.failed;
+        report.errors.push_back(e.file().string() + (e.field().empty() ? "" : ": " + e.field()) + ": " + e.what());
+        fs::remove(scene / "canomap" / "annotations" / (stem + ".json"));  // a bad frame is not left looking annotated
+      } catch (const std::exception& e) {
+        ++report.failed;
+        report.errors.push_back((scene / "rgb" / stem).string() + ": " + e.what());
+        fs::remove(scene / "canomap" / "annotations" / (stem + ".json"));
+      }
+      bar.advance();
+    }
+    assembleScene(scene, models);
+  }
+  bar.finish();
+  return report;
+}
+
+DatasetReport checkDataset(const fs::path& data_dir, const std::string& split, bool quiet) {
+  const DatasetModels models = loadDatasetModels(data_dir);
+  DatasetReport report;
+  auto problem = [&](const fs::path& file, const std::string& what) {
+    report.errors.push_back(file.string() + ": " + what);
+  };
+  for (const char* f : {"camera.json", "models/models_info.json"})
+    try {
+      readJsonFile(data_dir / f);
+    } catch (const std::exception& e) {
+      problem(data_dir / f, e.what());
+    }
+  for (const auto& o : models.objects)
+    if (!fs::exists(data_dir / "models" / ("obj_" + imageStem(o.obj_id) + ".ply"))) problem(data_dir / "models", "missing model of obj_id " + std::to_string(o.obj_id));
+
+  for (const fs::path& scene : sceneDirs(data_dir, split)) {
+    json gt, cam, info, coco;
+    try {
+      gt = readJsonFile(scene / "scene_gt.json");
+      cam = readJsonFile(scene / "scene_camera.json");
+      info = readJsonFile(scene / "scene_gt_info.json");
+      coco = readJsonFile(scene / "scene_gt_coco.json");
+    } catch (const std::exception& e) {
+      problem(scene, e.what());
+      ++report.failed;
+      continue;
+    }
+    std::map<int, std::vector<json>> coco_by_image;
+    std::set<int> coco_images;
+    for (const json& im : coco.at("images")) coco_images.insert(im.at("id").get<int>());
+    std::set<int64_t> ann_ids;
+    for (const json& a : coco.at("annotations")) {
+      coco_by_image[a.at("image_id").get<int>()].push_back(a);
+      if (!ann_ids.insert(a.at("id").get<int64_t>()).second) problem(scene / "scene_gt_coco.json", "duplicate annotation id " + a.at("id").dump());
+    }
+    for (auto it = gt.begin(); it != gt.end(); ++it) {
+      ++report.frames;
+      const size_t errors_before = report.errors.size();
+      const std::string key = it.key();
+      const int im_id = std::stoi(key);
+      const std::string stem = imageStem(im_id);
+      if (!cam.contains(key)) problem(scene / "scene_camera.json", "no entry for image " + key);
+      if (!info.contains(key) || info[key].size() != it.value().size()) problem(scene / "scene_gt_info.json", "entry for image " + key + " missing or of the wrong length");
+      if (!coco_images.count(im_id)) problem(scene / "scene_gt_coco.json", "no image record for " + key);
+      int W = 0, H = 0;
+      try {
+        const RgbImage rgb = readPng(rgbFile(scene, stem));
+        W = rgb.width, H = rgb.height;
+        const Plane<uint16_t> depth = readPng16(scene / "depth" / (stem + ".png"));
+        if (depth.width != W || depth.height != H) problem(scene / "depth" / (stem + ".png"), "size differs from the RGB image");
+      } catch (const InputError& e) {
+        problem(e.file(), e.what());
+        ++report.failed;
+        continue;
+      }
+      Plane<uint32_t> vertex;
+      Plane<uint8_t> instance;
+      try {
+        vertex = readExrUint(scene / "canomap" / "vertex" / (stem + ".exr"));
+        instance = readPngGray(scene / "canomap" / "instance" / (stem + ".png"));
+      } catch (const InputError& e) {
+        problem(e.file(), e.what());
+      }
+      const std::vector<json>& anns = coco_by_image[im_id];
+      for (size_t g = 0; g < it.value().size(); ++g) {
+        const json& entry = it.value()[g];
+        const int obj_id = entry.at("obj_id").get<int>();
+        const DatasetObject* obj = nullptr;
+        try {
+          obj = &models.object(obj_id);
+        } catch (const Error&) {
+          problem(scene / "scene_gt.json", "image " + key + " gt " + std::to_string(g) + ": unknown obj_id " + std::to_string(obj_id));
+          continue;
+        }
+        const std::string mask_name = stem + "_" + imageStem(int(g)) + ".png";
+        Plane<uint8_t> mask, visib;
+        try {
+          mask = readPngGray(scene / "mask" / mask_name);
+          visib = readPngGray(scene / "mask_visib" / mask_name);
+        } catch (const InputError& e) {
+          problem(e.file(), e.what());
+          continue;
+        }
+        int64_t count = 0, outside = 0, wrong_vertex = 0, wrong_instance = 0;
+        int x0 = W, y0 = H, x1 = -1, y1 = -1;
+        for (int y = 0; y < H; ++y)
+          for (int x = 0; x < W; ++x) {
+            if (!visib.at(x, y)) continue;
+            ++count;
+            x0 = std::min(x0, x), y0 = std::min(y0, y), x1 = std::max(x1, x), y1 = std::max(y1, y);
+            if (!mask.at(x, y)) ++outside;
+            if (instance.width == W && instance.at(x, y) != g + 1 && g < 253) ++wrong_instance;
+            if (vertex.width == W && (vertex.at(x, y) == 0 || vertex.at(x, y) > uint64_t(obj->canonical_vertices))) ++wrong_vertex;
+          }
+        const json& gi = info[key][g];
+        const std::string where = "image " + key + " gt " + std::to_string(g);
+        if (gi.at("px_count_visib").get<int64_t>() != count) problem(scene / "scene_gt_info.json", where + ": px_count_visib differs from mask_visib");
+        const json box = count ? json::array({x0, y0, x1 - x0, y1 - y0}) : json::array({-1, -1, -1, -1});
+        if (gi.at("bbox_visib") != box) problem(scene / "scene_gt_info.json", where + ": bbox_visib " + gi.at("bbox_visib").dump() + " != mask's " + box.dump());
+        if (outside) problem(scene / "mask_visib" / mask_name, std::to_string(outside) + " visible pixels outside the full silhouette");
+        if (wrong_instance) problem(scene / "canomap" / "instance" / (stem + ".png"), where + ": " + std::to_string(wrong_instance) + " pixels disagree with mask_visib");
+        if (wrong_vertex) problem(scene / "canomap" / "vertex" / (stem + ".exr"), where + ": " + std::to_string(wrong_vertex) + " vertex ids missing or out of range");
+        // The COCO record of this instance.
+        const json* ann = nullptr;
+        for (const json& a : anns)
+          if (a.at("gt_id").get<size_t>() == g) ann = &a;
+        if (!count) {
+          if (ann) problem(scene / "scene_gt_coco.json", where + ": annotation for an invisible instance");
+          continue;
+        }
+        if (!ann) {
+          problem(scene / "scene_gt_coco.json", where + ": no annotation");
+          continue;
+        }
+        try {
+          if (ann->at("category_id").get<int>() != obj_id) problem(scene / "scene_gt_coco.json", where + ": category_id != obj_id");
+          const json& seg = ann->at("segmentation");
+          const auto m = decodeRle(seg.at("counts").get<std::string>(), W, H, (scene / "scene_gt_coco.json").string() + " " + where);
+          int64_t differ = 0;
+          for (size_t i = 0; i < m.size(); ++i) differ += (m[i] != 0) != (visib.pixels[i] != 0);
+          if (differ) problem(scene / "scene_gt_coco.json", where + ": RLE differs from mask_visib in " + std::to_string(differ) + " pixels");
+          if (ann->at("area").get<int64_t>() != count) problem(scene / "scene_gt_coco.json", where + ": area != visible pixels");
+          const auto& dx = ann->at("dp_x"), &dy = ann->at("dp_y"), &dv = ann->at("dp_vertex");
+          if (dx.size() != dy.size() || dx.size() != dv.size() || dx.empty()) problem(scene / "scene_gt_coco.json", where + ": dp_x, dp_y, dp_vertex lengths differ or are empty");
+          for (size_t i = 0; i < dx.size() && i < dy.size() && i < dv.size(); ++i) {
+            const double px = dx[i].get<double>(), py = dy[i].get<double>();
+            const int64_t v = dv[i].get<int64_t>();
+            if (!(px >= 0 && px < 256 && py >= 0 && py < 256)) problem(scene / "scene_gt_coco.json", where + ": dp_x/dp_y outside [0, 256)");
+            if (v < 0 || v >= obj->canonical_vertices) problem(scene / "scene_gt_coco.json", where + ": dp_vertex out of range");
+            if (report.errors.size() > errors_before + 20) break;
+          }
+          if (ann->at("ref_model").get<std::string>() != obj->name) problem(scene / "scene_gt_coco.json", where + ": ref_model differs from the object name");
+        } catch (const std::exception& e) {
+          problem(scene / "scene_gt_coco.json", where + ": " + e.what());
+        }
+      }
+      if (report.errors.size() > errors_before) ++report.failed;
+    }
+  }
+  if (!quiet) std::fprintf(stderr, "check: %d frames, %d with problems\n", report.frames, report.failed);
+  return report;
+}
+
+}  // namespace canomap

@@ -1,0 +1,82 @@
+// A scene file (scenes/*.json): the randomization ranges of one kind of synthetic scene, defined
+// once and reused for any object. Angles in the file are in degrees; here they are radians.
+#pragma once
+
+#include <filesystem>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "canomap/core/camera.hpp"
+
+namespace canomap {
+
+using Interval = std::pair<double, double>;  // [min, max], drawn uniformly
+
+struct SceneConfig {
+  std::string name = "tabletop";
+  std::string split = "train_pbr";
+  int frames_per_scene = 1000;  // BOP chunks
+
+  // Camera: a named model or explicit intrinsics, at `resolution` (the model's K is rescaled).
+  std::string camera_model = "kinect-azure-720p";
+  CameraIntrinsics camera;                 // after resolution scaling
+  Interval camera_distance{0.45, 1.0};     // metres from the look-at point
+  Interval camera_elevation{0.35, 1.3};    // above the table plane
+  Interval camera_azimuth{0.0, 6.283185307179586};
+  Interval camera_roll{-0.09, 0.09};
+  double look_at_jitter = 0.04;            // metres, uniform in a cube around the target
+
+  // Rendering (Cycles, CPU, no denoiser: Debian's Blender has no OpenImageDenoise).
+  int samples = 16;
+  int max_bounces = 4;
+  double filter_width = 1.5;  // pixels (Blackman-Harris); 1.5 is Cycles' default
+  std::string image_format = "png";  // png or jpg
+
+  // Table: a rectangle at z = 0 with a procedural material drawn from `table_patterns`.
+  double table_width = 1.2, table_depth = 0.8;
+  std::vector<std::string> table_patterns{"plain", "noise", "checker", "wave", "voronoi", "brick"};
+
+  // World light: one of these HDR maps (default: the CC0 maps blender-data installs), rotated.
+  std::vector<std::filesystem::path> environment_maps;
+  Interval environment_strength{0.3, 1.2};
+
+  Interval light_count{1, 3};
+  Interval light_power_w{30, 250};
+  Interval light_distance{0.8, 2.0};
+  Interval light_elevation{0.6, 1.45};
+  Interval light_radius{0.02, 0.3};
+
+  // Objects.
+  Interval target_instances{1, 1};  // per target object
+  double min_visible_fraction = 0.3;  // re-drawn (deterministically) below this
+  double placement_radius = 0.25;     // targets within this distance of the table centre (metres)
+
+  Interval clutter_count{2, 6};
+  std::vector<std::string> clutter_meshes{"box", "cylinder", "sphere", "cone", "torus"};  // primitives or mesh files
+  Interval clutter_size{0.04, 0.15};  // diameter, metres
+  double clutter_radius = 0.4;        // clutter within this distance of the target
+
+  // Deformation of the targets (bend about a plane through the object, or smooth random).
+  double deformed_fraction = 0.0;
+  double bend_share = 0.5;  // of the deformed frames, the fraction bent (the rest smooth)
+  Interval bend_angle{0.5235987755982988, 3.141592653589793};  // 30 to 180 degrees
+  Interval smooth_amplitude{0.01, 0.04};  // fraction of the object's diameter
+
+  // A Kinect-Azure-like noisy depth image next to the exact one.
+  bool sensor_depth = true;
+};
+
+// Loads a scene by name (a file in `scenes_dir`, e.g. "tabletop") or by path. Unknown keys and
+// out-of-range values throw InputError naming the file and key. Relative mesh and map paths
+// resolve against the scene file's folder.
+SceneConfig loadSceneConfig(const std::string& name_or_path, const std::filesystem::path& scenes_dir);
+
+// The folder with the shipped scenes and the Blender worker (CANOMAP_SCENES overrides it).
+std::filesystem::path defaultScenesDir();
+
+// Named camera models: intrinsics at their native resolution.
+CameraIntrinsics namedCamera(const std::string& name);  // throws Error for an unknown name
+std::vector<std::string> namedCameras();
+
+}  // namespace canomap

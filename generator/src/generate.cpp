@@ -1,0 +1,373 @@
+#include "canomap/generator/generate.hpp"
+
+#include <unistd.h>
+
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <mutex>
+#include <set>
+#include <thread>
+
+#include "blender_worker.hpp"
+#include "canomap/core/error.hpp"
+#include "canomap/core/files.hpp"
+#include "canomap/core/image.hpp"
+#include "canomap/core/json_fields.hpp"
+#include "canomap/core/mesh_io.hpp"
+#include "canomap/core/npy.hpp"
+#include "canomap/core/progress.hpp"
+#include "canomap/core/threads.hpp"
+#include "canomap/generator/scene_config.hpp"
+#include "randomizer.hpp"
+#include "sensor_depth.hpp"
+
+namespace canomap {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+using generator::BlenderWorker;
+using generator::PlaceableModel;
+using generator::WorkerFailure;
+
+namespace {
+
+double seconds(std::chrono::steady_clock::time_point since) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - since).count();
+}
+
+std::string clutterName(const std::string& entry) {
+  if (entry == "box" || entry == "cylinder" || entry == "sphere" || entry == "cone" || entry == "torus") return entry;
+  std::string stem = fs::path(entry).stem().string();
+  for (char& c : stem)
+    if (!std::isalnum(static_cast<unsigned char>(c))) c = '_';
+  return "mesh_" + stem;
+}
+
+TriangleMesh clutterMesh(const std::string& entry) {
+  if (clutterName(entry) == entry) return generator::primitiveMesh(entry);
+  const TriangleMesh loaded = loadMesh(entry);
+  TriangleMesh m;
+  m.vertices = loaded.vertices;
+  m.faces = loaded.faces;
+  const Eigen::Vector3d centre = 0.5 * (m.vertices.colwise().minCoeff() + m.vertices.colwise().maxCoeff()).transpose();
+  m.vertices.rowwise() -= centre.transpose();
+  m.vertices /= vertexDiameter(m.vertices);
+  return m;
+}
+
+// What makes two runs produce the same frames: stored in DATA/canomap/objects.json and compared
+// on --resume and when merging shards.
+json settingsOf(const SceneConfig& scene, uint64_t seed, const GenerateOptions& o) {
+  return {{"scene", scene.name}, {"seed", seed}, {"split", scene.split}, {"width", scene.camera.width}, {"height", scene.camera.height},
+          {"samples", scene.samples}, {"frames_per_scene", scene.frames_per_scene}, {"image_format", scene.image_format},
+          {"depth_scale", o.annotate.depth_scale_mm}, {"keypoints", o.annotate.keypoints}};
+}
+
+bool frameComplete(const fs::path& scene_dir, const std::string& stem, const std::string& ext) {
+  return fs::exists(scene_dir / "canomap" / "annotations" / (stem + ".json")) && fs::exists(scene_dir / "rgb" / (stem + "." + ext)) &&
+         fs::exists(scene_dir / "depth" / (stem + ".png"));
+}
+
+Plane<uint16_t> toBopDepth(const Plane<float>& z_m, double depth_scale_mm) {
+  Plane<uint16_t> d(z_m.width, z_m.height, 0);
+  for (size_t i = 0; i < z_m.pixels.size(); ++i) {
+    const double z = z_m.pixels[i];
+    if (z <= 0 || z > 1e3) continue;  // Blender writes ~1e10 on background
+    const double v = std::round(z * 1000.0 / depth_scale_mm);
+    d.pixels[i] = v > 65535 ? 0 : uint16_t(v);
+  }
+  return d;
+}
+
+}  // namespace
+
+std::pair<int, int> parseShard(const std::string& text) {
+  auto env_int = [](const char* name) -> std::optional<int> {
+    const char* v = std::getenv(name);
+    if (!v || !*v) return std::nullopt;
+    return std::stoi(v);
+  };
+  int index = -1, count = -1;
+  const size_t slash = text.find('/');
+  const std::string first = text.substr(0, slash), second = slash == std::string::npos ? "" : text.substr(slash + 1);
+  try {
+    if (first == "auto") {
+      if (auto s = env_int("SLURM_ARRAY_TASK_ID")) index = *s - env_int("SLURM_ARRAY_TASK_MIN").value_or(0);
+      else if (auto k = env_int("JOB_COMPLETION_INDEX")) index = *k;
+      else throw Error("--shard auto: neither SLURM_ARRAY_TASK_ID nor JOB_COMPLETION_INDEX is set");
+      if (!second.empty()) count = std::stoi(second);
+      else if (auto c = env_int("SLURM_ARRAY_TASK_COUNT")) count = *c;
+      else throw Error("--shard auto: give the shard count as auto/N (SLURM_ARRAY_TASK_COUNT is not set)");
+    } else {
+      if (second.empty()) throw Error("--shard expects I/N, auto or auto/N, got " + text);
+      index = std::stoi(first);
+      count = std::stoi(second);
+    }
+  } catch (const std::invalid_argument&) {
+    throw Error("--shard expects I/N, auto or auto/N, got " + text);
+  }
+  if (count < 1 || index < 0 || index >= count) throw Error("--shard " + text + ": need 0 <= I < N (got I = " + std::to_string(index) + ", N = " + std::to_string(count) + ")");
+  return {index, count};
+}
+
+GenerateReport generateDataset(const GenerateOptions& o) {
+  const auto t_start = std::chrono::steady_clock::now();
+  GenerateReport report;
+  SceneConfig scene = loadSceneConfig(o.scene, defaultScenesDir());
+  if (o.resolution) scene.camera = scene.camera.resized(o.resolution->first, o.resolution->second);
+  if (o.samples) scene.samples = *o.samples;
+  if (o.split) scene.split = *o.split;
+  if (o.objects.empty()) throw Error("generate needs at least one object bundle");
+  if (o.frames < 1) throw Error("--frames must be at least 1");
+  const std::string blender_version = generator::checkBlender(o.blender);
+  const fs::path script = defaultScenesDir() / "blender" / "worker.py";
+  if (!fs::exists(script)) throw InputError(script, "", "the Blender worker script is missing (set CANOMAP_SCENES to the scenes/ folder)");
+
+  // Objects and clutter.
+  DatasetModels models;
+  std::vector<PlaceableModel> targets, clutter;
+  json objects_json = json::array();
+  for (size_t i = 0; i < o.objects.size(); ++i) {
+    DatasetObject obj = loadDatasetObject(o.objects[i], int(i) + 1);
+    if (models.objectNamed(obj.name)) throw InputError(o.objects[i], "name", "two objects are named " + obj.name + "; re-prepare one with --name");
+    targets.push_back(PlaceableModel::make(obj.name, obj.obj_id, obj.render.vertices, obj.render.faces));
+    objects_json.push_back({{"obj_id", obj.obj_id}, {"name", obj.name}, {"bundle", obj.bundle.string()},
+                            {"render_vertices", obj.render.vertexCount()}, {"canonical_vertices", obj.canonical_vertices}});
+    models.objects.push_back(std::move(obj));
+  }
+  json clutter_json = json::array();
+  for (const std::string& entry : scene.clutter_meshes) {
+    const std::string name = clutterName(entry);
+    if (models.clutter.count(name)) continue;
+    TriangleMesh m = clutterMesh(entry);
+    clutter.push_back(PlaceableModel::make(name, 0, m.vertices, m.faces));
+    models.clutter[name] = std::move(m);
+    clutter_json.push_back(name);
+  }
+
+  // The dataset's own files; a resumed run or another shard must have been made the same way.
+  const fs::path data = o.output;
+  const json settings = settingsOf(scene, o.seed, o);
+  const fs::path objects_file = data / "canomap" / "objects.json";
+  if (fs::exists(objects_file)) {
+    const json before = readJsonFile(objects_file);
+    if (!o.resume && !(o.shard_count > 1))
+      throw Error(data.string() + " already holds a dataset: pass --resume to continue it, or choose a new folder");
+    if (before.value("settings", json()) != settings || before.value("objects", json()) != objects_json)
+      throw InputError(objects_file, "settings", "this dataset was made with other objects or settings (" + before.value("settings", json()).dump() +
+                                                     "); use a new folder");
+  }
+  fs::create_directories(data / "canomap" / "logs");
+  writeDatasetModels(data, models, scene.camera, o.annotate.depth_scale_mm);
+  writeFileAtomic(objects_file, json{{"objects", objects_json}, {"clutter", clutter_json}, {"settings", settings}, {"blender", blender_version}}.dump(2) + "\n");
+
+  // Blender model descriptions (absolute paths).
+  json blender_models = json::object();
+  for (const DatasetObject& obj : models.objects) {
+    const json info = readJsonFile(obj.bundle / "object.json");
+    json mats = json::array();
+    for (const json& m : info.at("render").at("materials"))
+      mats.push_back({{"base_color", m.at("base_color")}, {"texture", m.at("texture").is_null() ? json(nullptr) : json((obj.bundle / m.at("texture").get<std::string>()).string())}});
+    blender_models[obj.name] = {{"mesh", (obj.bundle / info.at("render").at("mesh").get<std::string>()).string()}, {"materials", mats}};
+  }
+  for (const auto& [name, mesh] : models.clutter)
+    blender_models[name] = {{"mesh", fs::absolute(data / "canomap" / "clutter" / (name + ".ply")).string()}, {"materials", json::array({json::object()})}};
+
+  // The frames this run renders.
+  std::vector<int64_t> todo;
+  for (int64_t f = o.shard_index; f < o.frames; f += o.shard_count) {
+    const fs::path dir = sceneDir(data, scene.split, int(f / scene.frames_per_scene));
+    if (o.resume && frameComplete(dir, imageStem(int(f % scene.frames_per_scene)), scene.image_format)) {
+      ++report.skipped;
+      continue;
+    }
+    todo.push_back(f);
+  }
+  const int cores = defaultThreadCount();
+  const int workers = std::max(1, std::min<int>(o.workers > 0 ? o.workers : std::max(1, cores / 2), int(std::max<size_t>(1, todo.size()))));
+  const int threads_per_worker = std::max(1, cores / workers);
+  if (!o.quiet)
+    std::fprintf(stderr, "generate: %zu frames to render (%lld done), %d Blender %s worker%s x %d thread%s, %dx%d, %d samples\n", todo.size(),
+                 (long long)report.skipped, workers, blender_version.c_str(), workers > 1 ? "s" : "", threads_per_worker,
+                 threads_per_worker > 1 ? "s" : "", scene.camera.width, scene.camera.height, scene.samples);
+
+  const generator::Randomizer randomizer(scene, &targets, &clutter, o.seed);
+  std::atomic<size_t> next{0};
+  std::atomic<bool> stop_all{false};
+  std::string fatal;
+  std::mutex mutex;
+  std::set<fs::path> touched_scenes;
+  ProgressBar bar("generate", int64_t(todo.size()), "frames", !o.quiet);
+  AnnotateOptions annotate = o.annotate;
+  annotate.threads = threads_per_worker;
+
+  auto run_worker = [&](int w) {
+    BlenderWorker worker(o.blender, script, data / "canomap" / "logs" / ("worker" + std::to_string(w) + ".log"));
+    for (;;) {
+      if (interruptRequested() || stop_all) break;
+      const size_t i = next.fetch_add(1);
+      if (i >= todo.size()) break;
+      const int64_t f = todo[i];
+      const auto t_frame = std::chrono::steady_clock::now();
+      std::string error;
+      bool done = false;
+      for (int attempt = 0; attempt < o.max_attempts && !done && !interruptRequested(); ++attempt) {
+        try {
+          const FrameSpec spec = randomizer.draw(f);
+          const fs::path dir = sceneDir(data, scene.split, spec.scene_id);
+          const std::string stem = imageStem(spec.im_id);
+          for (const char* sub : {"rgb", "depth", "canomap/specs", "canomap/depth", "canomap/tmp"}) fs::create_directories(dir / sub);
+          // Exact deformed vertices: Blender renders them, the annotator ray-casts them.
+          json deformed = json::object();
+          int gt_id = 0;
+          for (size_t k = 0; k < spec.instances.size(); ++k) {
+            const InstanceSpec& inst = spec.instances[k];
+            if (!inst.target) continue;
+            if (inst.deformation.active()) {
+              const PlaceableModel* model = nullptr;
+              for (const auto& t : targets)
+                if (t.name == inst.model) model = &t;
+              const Vertices v = generator::instanceVertices(*model, inst);
+              std::vector<float> buf(size_t(v.size()));
+              for (Eigen::Index r = 0; r < v.rows(); ++r)
+                for (int c = 0; c < 3; ++c) buf[size_t(r) * 3 + c] = float(v(r, c));
+              fs::create_directories(dir / "canomap" / "deformed");
+              const fs::path file = dir / "canomap" / "deformed" / (stem + "_" + imageStem(gt_id) + ".npy");
+              writeNpy(file, DType::Float32, {v.rows(), 3}, buf.data());
+              deformed[std::to_string(k)] = fs::absolute(file).string();
+            }
+            ++gt_id;
+          }
+          writeFrameSpec(dir / "canomap" / "specs" / (stem + ".json"), spec);
+          const fs::path tmp = fs::absolute(dir / "canomap" / "tmp");
+          const std::string tag = stem + ".w" + std::to_string(w) + "." + std::to_string(::getpid());
+          const fs::path rgb_tmp = tmp / (tag + "." + scene.image_format), depth_tmp = tmp / (tag + ".depth.exr"), index_tmp = tmp / (tag + ".index.exr");
+          if (!worker.running()) {
+            try {
+              worker.start();
+            } catch (const WorkerFailure&) {
+              throw;
+            } catch (const std::exception& e) {  // Blender runs but the worker cannot set up: no frame can succeed
+              std::lock_guard<std::mutex> lock(mutex);
+              if (fatal.empty()) fatal = e.what();
+              stop_all = true;
+              break;
+            }
+            if (attempt > 0 || i >= size_t(workers)) {
+              std::lock_guard<std::mutex> lock(mutex);
+              ++report.worker_restarts;
+            }
+          }
+          const json reply = worker.request({{"cmd", "render"}, {"spec", toJson(spec)}, {"models", blender_models}, {"deformed", deformed},
+                                             {"out", {{"rgb", rgb_tmp.string()}, {"depth", depth_tmp.string()}, {"index", o.keep_index_pass ? json(index_tmp.string()) : json(nullptr)}}},
+                                             {"threads", threads_per_worker}, {"image_format", scene.image_format}},
+                                            o.frame_timeout_s);
+          // Into place: the exact depth (EXR, metres), BOP depth (16-bit PNG), sensor-like depth.
+          const Plane<float> z = readImageChannel(depth_tmp);
+          Plane<float> z_m = z;
+          for (float& d : z_m.pixels)
+            if (!(d > 0 && d < 1e3f)) d = 0.f;
+          writePng16(dir / "depth" / (stem + ".png"), toBopDepth(z_m, o.annotate.depth_scale_mm));
+          fs::rename(depth_tmp, dir / "canomap" / "depth" / (stem + ".exr"));
+          if (o.keep_index_pass) {
+            fs::create_directories(dir / "canomap" / "index");
+            fs::rename(index_tmp, dir / "canomap" / "index" / (stem + ".exr"));
+          }
+          if (scene.sensor_depth) {
+            fs::create_directories(dir / "canomap" / "depth_sensor");
+            const RgbImage rgb = scene.image_format == "png" ? readPng(rgb_tmp) : RgbImage();
+            writePng16(dir / "canomap" / "depth_sensor" / (stem + ".png"),
+                       toBopDepth(generator::sensorDepth(z_m, rgb, spec.camera, spec.seed), o.annotate.depth_scale_mm));
+          }
+          fs::rename(rgb_tmp, dir / "rgb" / (stem + "." + scene.image_format));
+          const auto t_annotate = std::chrono::steady_clock::now();
+          annotateFrame(dir, spec, models, annotate);
+          const double annotate_s = seconds(t_annotate);
+          if (worker.framesSinceStart() >= o.recycle_every) worker.stop();  // a fresh Blender for the next frames
+          std::lock_guard<std::mutex> lock(mutex);
+          report.cycles_s += reply.value("render_s", 0.0);
+          report.worker_s += reply.value("total_s", 0.0);
+          report.annotate_s += annotate_s;
+          report.frame_s += seconds(t_frame);
+          ++report.rendered;
+          touched_scenes.insert(dir);
+          done = true;
+        } catch (const WorkerFailure& e) {
+          error = e.what();  // the worker is dead: restart it and retry this frame
+        } catch (const Interrupted&) {
+          break;
+        } catch (const std::exception& e) {
+          error = e.what();
+          if (worker.running()) worker.stop();  // a frame that failed inside Blender: retry on a fresh worker
+        }
+      }
+      if (!done && !interruptRequested() && !stop_all) {
+        std::lock_guard<std::mutex> lock(mutex);
+        ++report.failed;
+        report.errors.push_back("frame " + std::to_string(f) + ": " + error);
+      }
+      bar.advance();
+    }
+    worker.stop();
+  };
+  std::vector<std::thread> threads;
+  for (int w = 0; w < workers; ++w) threads.emplace_back(run_worker, w);
+  for (auto& t : threads) t.join();
+  bar.finish();
+
+  // Scene files from every frame present (also those of earlier runs and other shards).
+  for (int64_t f = 0; f < o.frames; f += scene.frames_per_scene) touched_scenes.insert(sceneDir(data, scene.split, int(f / scene.frames_per_scene)));
+  for (const fs::path& dir : touched_scenes) {
+    if (!fs::is_directory(dir)) continue;
+    std::error_code ec;
+    fs::remove_all(dir / "canomap" / "tmp", ec);
+    assembleScene(dir, models);
+  }
+  report.wall_s = seconds(t_start);
+  if (interruptRequested()) throw Interrupted();
+  if (!fatal.empty()) throw Error("the Blender worker cannot start: " + fatal);
+  return report;
+}
+
+void mergeDatasets(const std::vector<fs::path>& shards, const fs::path& output, bool quiet) {
+  if (shards.empty()) throw Error("merge needs at least one shard");
+  json first;
+  for (const fs::path& shard : shards) {
+    const fs::path file = shard / "canomap" / "objects.json";
+    const json j = readJsonFile(file);
+    if (first.is_null()) first = j;
+    else if (j.value("settings", json()) != first.value("settings", json()) || j.value("objects", json()) != first.value("objects", json()))
+      throw InputError(file, "settings", "this shard was made with other objects or settings than " + shards[0].string());
+  }
+  const std::string split = first.at("settings").at("split").get<std::string>();
+  if (fs::exists(output / "canomap" / "objects.json") && readJsonFile(output / "canomap" / "objects.json").value("settings", json()) != first.at("settings"))
+    throw InputError(output / "canomap" / "objects.json", "settings", "the output holds a different dataset");
+  int64_t copied = 0;
+  for (const fs::path& shard : shards) {
+    if (fs::equivalent(shard, output.empty() ? shard : (fs::exists(output) ? output : shard)) && fs::exists(output)) continue;
+    for (const auto& e : fs::recursive_directory_iterator(shard)) {
+      if (!e.is_regular_file()) continue;
+      const fs::path rel = fs::relative(e.path(), shard);
+      const std::string top = rel.begin()->string();
+      if (rel.filename().string()[0] == '.' || rel.string().find("canomap/tmp/") != std::string::npos) continue;
+      const fs::path target = output / rel;
+      fs::create_directories(target.parent_path());
+      if (!fs::exists(target)) {
+        fs::copy_file(e.path(), target);
+        ++copied;
+      }
+      (void)top;
+    }
+  }
+  const DatasetModels models = loadDatasetModels(output);
+  int scenes = 0;
+  if (fs::is_directory(output / split))
+    for (const auto& e : fs::directory_iterator(output / split))
+      if (e.is_directory()) assembleScene(e.path(), models), ++scenes;
+  if (!quiet) std::fprintf(stderr, "merge: %lld files copied into %s, %d scene%s assembled\n", (long long)copied, output.c_str(), scenes, scenes == 1 ? "" : "s");
+}
+
+}  // namespace canomap
