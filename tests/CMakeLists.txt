@@ -56,3 +56,5 @@ set_tests_properties(cli.bad_inputs cli.bundle_numpy PROPERTIES LABELS "cli;sani
 add_executable(generator_blender_tests generator/blender_agreement_test.cpp)
 target_link_libraries(generator_blender_tests PRIVATE canomap_test_support canomap_annotator canomap_core)
 gtest_discover_tests(generator_blender_tests PROPERTIES LABELS blender DISCOVERY_TIMEOUT 60)
+add_test(NAME cli.generate COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/generate.sh $<TARGET_FILE:canomap> ${SYSTEM_PYTHON} ${CMAKE_BINARY_DIR}/test-scratch/generate)
+set_tests_properties(cli.generate PROPERTIES LABELS "cli;blender" TIMEOUT 900)

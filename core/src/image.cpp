@@ -48,6 +48,8 @@ void writeWithOiio(const fs::path& path, int width, int height, OIIO::TypeDesc t
   if (!out) throw Error("cannot write " + path.string() + ": " + OIIO::geterror());
   OIIO::ImageSpec spec(width, height, 1, type);
   if (exr_zip) spec.attribute("compression", "zip");
+  // Identical pixels must make identical files (datasets are compared byte for byte): no timestamp.
+  spec.attribute("DateTime", "");
   if (!out->open(tmp.string(), spec) || !out->write_image(type, data) || !out->close()) {
     const std::string why = out->geterror();
     std::error_code ec;

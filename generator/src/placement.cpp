@@ -169,6 +169,7 @@ std::vector<RestingPose> restingPoses(const Vertices& v, const Eigen::Vector3d& 
   // Group hull triangles into facets by their (quantized) plane, then test each facet.
   struct Facet {
     Eigen::Vector3d normal = Eigen::Vector3d::Zero();
+    std::vector<Eigen::Vector3d> points;
     double solid_angle = 0;
     bool contains_com = false;
   };
@@ -187,6 +188,7 @@ std::vector<RestingPose> restingPoses(const Vertices& v, const Eigen::Vector3d& 
     const auto key = std::make_tuple(std::lround(n.x() * 200), std::lround(n.y() * 200), std::lround(n.z() * 200), std::lround(offset / size * 200));
     Facet& facet = facets[key];
     facet.normal += n * (p[1] - p[0]).cross(p[2] - p[0]).norm();
+    facet.points.insert(facet.points.end(), p.begin(), p.end());
     facet.solid_angle += solidAngle(p[0] - com, p[1] - com, p[2] - com);
     // Does the COM's projection along n land in this triangle?
     const Eigen::Vector3d q = com + n * offset;
@@ -195,14 +197,30 @@ std::vector<RestingPose> restingPoses(const Vertices& v, const Eigen::Vector3d& 
   }
   std::vector<RestingPose> poses;
   double total = 0;
+  // CGAL may triangulate a planar facet differently from run to run (its choice depends on memory
+  // addresses), which changes a summed normal in the last bits: take the plane through three
+  // extreme points of the facet's vertex set instead, chosen from the set alone.
+  auto lexLess = [](const Eigen::Vector3d& a, const Eigen::Vector3d& b) { return std::lexicographical_compare(a.data(), a.data() + 3, b.data(), b.data() + 3); };
+  auto facetNormal = [&](Facet f) {
+    std::sort(f.points.begin(), f.points.end(), lexLess);
+    const Eigen::Vector3d a = f.points.front();
+    Eigen::Vector3d b = a, c = a;
+    for (const auto& q : f.points)
+      if ((q - a).squaredNorm() > (b - a).squaredNorm()) b = q;
+    for (const auto& q : f.points)
+      if ((q - a).cross(b - a).squaredNorm() > (c - a).cross(b - a).squaredNorm()) c = q;
+    Eigen::Vector3d n = (b - a).cross(c - a);
+    if (n.norm() < 1e-30) return Eigen::Vector3d(f.normal.normalized());
+    n.normalize();
+    return Eigen::Vector3d(n.dot(f.normal) < 0 ? -n : n);
+  };
   for (const auto& [key, f] : facets)
     if (f.contains_com) {
-      poses.push_back({f.normal.normalized(), f.solid_angle});
+      poses.push_back({facetNormal(f), f.solid_angle});
       total += f.solid_angle;
     }
   if (poses.empty() || total <= 0) throw Error("no stable resting pose found on the convex hull");
   for (auto& p : poses) p.probability /= total;
-  std::sort(poses.begin(), poses.end(), [](const RestingPose& a, const RestingPose& b) { return a.probability > b.probability; });
   return poses;
 }
 

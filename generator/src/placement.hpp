@@ -22,7 +22,7 @@ struct RestingPose {
 Eigen::Vector3d centreOfMass(const Vertices& v, const Faces& f);
 
 // The stable resting facets of the convex hull of `v` about `com` (the facet contains the
-// projection of the centre of mass), most probable first; probabilities sum to 1.
+// projection of the centre of mass), in an order fixed by their normals; probabilities sum to 1.
 std::vector<RestingPose> restingPoses(const Vertices& v, const Eigen::Vector3d& com);
 
 // Rotation that puts `down` along world -z, then a yaw about z.

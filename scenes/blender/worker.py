@@ -190,6 +190,10 @@ class Worker:
         scene.render.pixel_aspect_x = scene.render.pixel_aspect_y = 1.0
         scene.render.threads_mode = "FIXED"
         scene.frame_current = 1
+        # No metadata stamps (date, render time, ...): identical pixels make identical files.
+        for attr in dir(scene.render):
+            if attr.startswith("use_stamp"):
+                setattr(scene.render, attr, False)
         layer = scene.view_layers[0]
         layer.use_pass_z = True
         layer.use_pass_object_index = True

@@ -1,0 +1,114 @@
+#!/usr/bin/env bash
+# canomap generate end to end with headless Blender at tiny sizes:
+#  - same seed, same frames: 1 worker, 2 workers and 2 merged shards give identical frame specs
+#    and annotations; the COCO file passes an independent strict reader (check_coco.py);
+#  - killing a Blender worker mid-run loses no finished frame and the run completes;
+#  - Ctrl-C keeps finished frames and --resume completes the dataset;
+#  - bad inputs (missing Blender, a malformed scene, a bad flag) fail with one clear line.
+set -euo pipefail
+CANOMAP=$(realpath "$1") PYTHON=$2 OUT=$(realpath -m "$3") HERE=$(cd "$(dirname "$0")" && pwd)
+rm -rf "$OUT" && mkdir -p "$OUT"
+cd "$OUT"
+fail() { echo "FAIL: $*" >&2; exit 1; }
+
+"$CANOMAP" prepare /usr/share/assimp/models/Collada/duck.dae -o duck --diameter 0.12 -q > /dev/null
+cat > scene.json <<'JSON'
+{"camera": {"resolution": [96, 72]}, "render": {"samples": 2}, "deformation": {"fraction": 0.5}, "clutter": {"count": [2, 4]}}
+JSON
+GEN=("$CANOMAP" generate duck --scene scene.json --seed 11 -n 6 -q)
+
+"${GEN[@]}" -o one --workers 1 > one.log
+"${GEN[@]}" -o two --workers 2 > two.log
+"${GEN[@]}" -o shard0 --workers 1 --shard 0/2 > s0.log
+SLURM_ARRAY_TASK_ID=1 SLURM_ARRAY_TASK_COUNT=2 "${GEN[@]}" -o shard1 --workers 1 --shard auto > s1.log
+"$CANOMAP" merge shard0 shard1 -o merged -q
+
+same() {  # identical files under SUBPATH in datasets A and B
+  local a=$1 b=$2 sub=$3
+  diff -r "$a/train_pbr/000000/$sub" "$b/train_pbr/000000/$sub" > /dev/null || fail "$a and $b differ in $sub"
+}
+for d in two merged; do
+  for sub in canomap/specs canomap/annotations canomap/vertex canomap/instance mask mask_visib \
+             scene_gt.json scene_gt_info.json scene_camera.json scene_gt_coco.json; do
+    same one "$d" "$sub"
+  done
+done
+n=$(ls one/train_pbr/000000/rgb | wc -l)
+[ "$n" -eq 6 ] || fail "expected 6 RGB frames, found $n"
+# The PNGs carry Cycles' render time as metadata: compare their pixels (OpenImageIO's reader).
+for f in one/train_pbr/000000/rgb/*.png; do
+  oiiotool "$f" "two/${f#one/}" --diff > diff.out 2>&1 || fail "RGB pixels of $f differ between 1 and 2 workers: $(tail -3 diff.out)"
+done
+echo "determinism: specs, annotations and RGB pixels identical for 1 worker, 2 workers, 2 merged shards"
+"$CANOMAP" annotate one --check > /dev/null 2>&1 || fail "annotate --check found problems"
+"$PYTHON" "$HERE/check_coco.py" one duck
+
+# Kill a worker once the first frame is done: nothing finished is lost, the run completes.
+"$CANOMAP" generate duck --scene scene.json --seed 12 -n 6 -o killed --workers 1 > killed.log 2>&1 &
+gen=$!
+for _ in $(seq 600); do
+  [ -n "$(ls killed/train_pbr/000000/canomap/annotations 2>/dev/null)" ] && break
+  sleep 0.1
+done
+first=$(ls killed/train_pbr/000000/canomap/annotations | head -1)
+stamp=$(stat -c %Y.%s killed/train_pbr/000000/canomap/annotations/"$first")
+pkill -KILL -f "worker.py.*--in-fd" || true
+wait $gen || fail "generate did not recover from a killed worker: $(cat killed.log)"
+grep -q "[1-9][0-9]* worker restart" killed.log || fail "no worker restart reported: $(cat killed.log)"
+[ "$(ls killed/train_pbr/000000/canomap/annotations | wc -l)" -eq 6 ] || fail "frames missing after a killed worker"
+[ "$(stat -c %Y.%s killed/train_pbr/000000/canomap/annotations/"$first")" = "$stamp" ] || fail "a finished frame was redone"
+echo "killed worker: run completed, $(grep -o '[0-9]* worker restarts' killed.log)"
+
+# Ctrl-C, then --resume.
+"$CANOMAP" generate duck --scene scene.json --seed 13 -n 6 -o resumed --workers 1 > int.log 2>&1 &
+gen=$!
+for _ in $(seq 600); do
+  [ "$(ls resumed/train_pbr/000000/canomap/annotations 2>/dev/null | wc -l)" -ge 2 ] && break
+  sleep 0.1
+done
+kill -INT $gen
+set +e; wait $gen; rc=$?; set -e
+[ $rc -eq 130 ] || fail "Ctrl-C exit code $rc, expected 130"
+kept=$(ls resumed/train_pbr/000000/canomap/annotations | wc -l)
+"$CANOMAP" generate duck --scene scene.json --seed 13 -n 6 -o resumed --workers 1 --resume -q > resume.log
+grep -q "($kept already there" resume.log || fail "resume did not skip the $kept finished frames: $(cat resume.log)"
+"$CANOMAP" generate duck --scene scene.json --seed 13 -n 6 -o fresh13 --workers 1 -q > /dev/null
+same resumed fresh13 canomap/annotations
+same resumed fresh13 scene_gt_coco.json
+echo "resume: $kept frames kept after Ctrl-C, the rest rendered; identical to an uninterrupted run"
+
+# Bad inputs.
+expect_error() {  # CODE PATTERN command...
+  local code=$1 pattern=$2; shift 2
+  set +e; "$@" > err.out 2> err.txt; rc=$?; set -e
+  [ $rc -eq "$code" ] || fail "exit $rc (expected $code) from $*: $(cat err.txt)"
+  grep -q -- "$pattern" err.txt || fail "message of $* lacks '$pattern': $(cat err.txt)"
+  [ "$(grep -c 'error' err.txt)" -eq 1 ] || fail "expected one error line from $*: $(cat err.txt)"
+}
+expect_error 1 "Blender not found" "$CANOMAP" generate duck -o noblender --blender /nonexistent/blender -n 1 -q
+[ ! -e noblender ] || fail "a failed start left noblender/ behind"
+echo '{"camera": {"resolution": [96, 72], "fov": 60}}' > unknown.json
+expect_error 1 "unknown.json: camera.fov: unknown key" "$CANOMAP" generate duck -o bad1 --scene unknown.json -n 1 -q
+echo '{"lights": {"count": [3, 1]}}' > range.json
+expect_error 1 "range.json: lights.count: min 3" "$CANOMAP" generate duck -o bad2 --scene range.json -n 1 -q
+echo '{"camera": {' > broken.json
+expect_error 1 "broken.json.*not valid JSON" "$CANOMAP" generate duck -o bad3 --scene broken.json -n 1 -q
+expect_error 2 "resolution" "$CANOMAP" generate duck -o bad4 --resolution 96by72 -q
+expect_error 1 "shard" "$CANOMAP" generate duck -o bad5 --shard 2/2 -q
+for d in bad1 bad2 bad3 bad4 bad5; do [ ! -e $d ] || fail "$d/ left behind"; done
+
+# Annotate: a frame without a spec, a truncated PNG, a bundle that changed: clear errors, the
+# other frames still annotated.
+cp -r one broken
+rm broken/train_pbr/000000/canomap/specs/000001.json
+head -c 300 one/train_pbr/000000/rgb/000002.png > broken/train_pbr/000000/rgb/000002.png
+set +e; "$CANOMAP" annotate broken -q > ann.out 2> ann.err; rc=$?; set -e
+[ $rc -eq 1 ] || fail "annotate of a broken dataset exited $rc"
+grep -q "specs/000001.json: missing" ann.err || fail "no error naming the missing spec: $(cat ann.err)"
+grep -q "rgb/000002.png" ann.err || fail "no error naming the truncated PNG: $(cat ann.err)"
+grep -q "annotated 6 frames: 2 with problems" ann.out || fail "other frames not annotated: $(cat ann.out)"
+cp -r duck duck_changed && "$CANOMAP" prepare /usr/share/assimp/models/Collada/duck.dae -o duck_changed --diameter 0.12 --vertices 500 -f -q > /dev/null
+sed -i "s|$OUT/duck\"|$OUT/duck_changed\"|" broken/canomap/objects.json
+expect_error 1 "objects.json: objects\[0\].render_vertices: the bundle" "$CANOMAP" annotate broken -q
+echo "bad inputs: all rejected with one clear line"
+echo "generate.sh: OK"
