@@ -3,3 +3,9 @@ add_executable(geodesic_accuracy geodesic_accuracy.cpp)
 target_link_libraries(geodesic_accuracy PRIVATE canomap_annotator canomap_core CGAL::CGAL)
 add_executable(prepare_bench prepare_bench.cpp)
 target_link_libraries(prepare_bench PRIVATE canomap_annotator canomap_core)
+add_executable(raycast_bench raycast_bench.cpp)
+target_link_libraries(raycast_bench PRIVATE canomap_annotator canomap_core embree)
+# Debian's Embree needs ray masks set; Open3D 0.16 leaves them 0 and misses every ray. This shim,
+# preloaded into the Open3D run of run_raycast_bench.py only, sets them (see bench/README.md).
+add_library(embree_mask_shim SHARED embree_mask_shim.c)
+target_link_libraries(embree_mask_shim PRIVATE ${CMAKE_DL_LIBS})

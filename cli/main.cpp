@@ -155,9 +155,11 @@ int main(int argc, char** argv) {
       std::printf("generated %lld frames into %s (%lld already there, %lld failed) in %.1f s: %.2f frames/min\n", (long long)r.rendered,
                   gen.output.c_str(), (long long)r.skipped, (long long)r.failed, r.wall_s, r.wall_s > 0 ? 60.0 * r.rendered / r.wall_s : 0.0);
       if (r.rendered > 0)
-        std::printf("  per frame: %.2f s in Cycles, %.2f s in the worker, %.2f s annotating, %.2f s in all (overhead outside Cycles %.1f%%); %d worker restarts\n",
-                    r.cycles_s / r.rendered, r.worker_s / r.rendered, r.annotate_s / r.rendered, r.frame_s / r.rendered,
-                    100.0 * (r.frame_s - r.cycles_s) / std::max(1e-9, r.frame_s), r.worker_restarts);
+        std::printf("  per frame: %.2f s in Cycles, %.2f s in the worker, %.2f s annotating (overlapped with the next render); "
+                    "time outside Cycles %.1f%% of the wall time (start-up included), %.1f%% in the steady state; %d worker restarts\n",
+                    r.cycles_s / r.rendered, r.worker_s / r.rendered, r.annotate_s / r.rendered,
+                    100.0 * (1.0 - r.cycles_s / std::max(1e-9, r.wall_s * r.workers)),
+                    r.steady_s > 0 ? 100.0 * (1.0 - r.steady_cycles_s / r.steady_s) : 0.0, r.worker_restarts);
       for (const auto& e : r.errors) std::fprintf(stderr, "canomap: error: %s\n", e.c_str());
       return r.failed > 0 ? 1 : 0;
     }

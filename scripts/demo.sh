@@ -1,6 +1,5 @@
 #!/usr/bin/env bash
-# The whole pipeline on the bundled default object, at small scale. Until the later stages
-# exist, this prepares the object bundle and prints what it made.
+# The whole pipeline on the bundled default object, at small scale: the stages that exist so far.
 set -euo pipefail
 BUILD=${1:-build}
 cd "$(dirname "$0")/.."
@@ -12,3 +11,12 @@ echo "== canomap prepare $SCAN"
 echo
 echo "== canomap info $OUT/duck --verify"
 "$BUILD/cli/canomap" info "$OUT/duck" --verify
+echo
+echo "== canomap generate $OUT/duck -o $OUT/data -n 4 (tabletop, 320x240)"
+rm -rf "$OUT/data"
+"$BUILD/cli/canomap" generate "$OUT/duck" -o "$OUT/data" -n 4 --resolution 320x240 --seed 1
+echo
+echo "== canomap annotate $OUT/data --check"
+"$BUILD/cli/canomap" annotate "$OUT/data" --check
+echo
+echo "images: $OUT/data/train_pbr/000000/rgb/, masks: mask_visib/, canonical vertices: canomap/vertex/"

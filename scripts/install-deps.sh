@@ -9,12 +9,16 @@ PACKAGES=(
   # numerics and geometry
   libeigen3-dev libspectra-dev libsuitesparse-dev libblas-dev libopenblas0-pthread
   libcgal-dev libgmp-dev libmpfr-dev libboost-dev libnanoflann-dev libtbb-dev
-  # mesh and file I/O
+  # mesh, image and file I/O (openimageio-tools: OpenImageIO's CMake config lists its binaries)
   libassimp-dev libtinygltf-dev libstb-dev nlohmann-json3-dev libssl-dev
+  libopenimageio-dev openimageio-tools libopenexr-dev
+  # ray casting, rendering (headless Blender + its CC0 HDR maps)
+  libembree-dev blender blender-data
   # command line
   libcli11-dev
   # tests and benchmarks
   libgtest-dev libgmock-dev libbenchmark-dev python3-numpy python3-scipy time
+  python3-open3d
   # real meshes used as test inputs (not written by us)
   libcgal-demo assimp-testmodels
 )

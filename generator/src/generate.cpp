@@ -7,6 +7,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <future>
 #include <mutex>
 #include <set>
 #include <thread>
@@ -189,6 +190,7 @@ GenerateReport generateDataset(const GenerateOptions& o) {
   const int cores = defaultThreadCount();
   const int workers = std::max(1, std::min<int>(o.workers > 0 ? o.workers : std::max(1, cores / 2), int(std::max<size_t>(1, todo.size()))));
   const int threads_per_worker = std::max(1, cores / workers);
+  report.workers = workers;
   if (!o.quiet)
     std::fprintf(stderr, "generate: %zu frames to render (%lld done), %d Blender %s worker%s x %d thread%s, %dx%d, %d samples\n", todo.size(),
                  (long long)report.skipped, workers, blender_version.c_str(), workers > 1 ? "s" : "", threads_per_worker,
@@ -206,6 +208,18 @@ GenerateReport generateDataset(const GenerateOptions& o) {
 
   auto run_worker = [&](int w) {
     BlenderWorker worker(o.blender, script, data / "canomap" / "logs" / ("worker" + std::to_string(w) + ".log"));
+    std::future<std::string> pending;
+    std::optional<std::chrono::steady_clock::time_point> first_reply;
+    std::chrono::steady_clock::time_point last_reply;
+    double cycles_after_first = 0;
+    auto wait_pending = [&] {
+      if (!pending.valid()) return;
+      const std::string failure = pending.get();
+      if (failure.empty()) return;
+      std::lock_guard<std::mutex> lock(mutex);
+      ++report.failed;
+      report.errors.push_back(failure);
+    };
     for (;;) {
       if (interruptRequested() || stop_all) break;
       const size_t i = next.fetch_add(1);
@@ -265,35 +279,46 @@ GenerateReport generateDataset(const GenerateOptions& o) {
                                              {"out", {{"rgb", rgb_tmp.string()}, {"depth", depth_tmp.string()}, {"index", o.keep_index_pass ? json(index_tmp.string()) : json(nullptr)}}},
                                              {"threads", threads_per_worker}, {"image_format", scene.image_format}},
                                             o.frame_timeout_s);
-          // Into place: the exact depth (EXR, metres), BOP depth (16-bit PNG), sensor-like depth.
-          const Plane<float> z = readImageChannel(depth_tmp);
-          Plane<float> z_m = z;
-          for (float& d : z_m.pixels)
-            if (!(d > 0 && d < 1e3f)) d = 0.f;
-          writePng16(dir / "depth" / (stem + ".png"), toBopDepth(z_m, o.annotate.depth_scale_mm));
-          fs::rename(depth_tmp, dir / "canomap" / "depth" / (stem + ".exr"));
-          if (o.keep_index_pass) {
-            fs::create_directories(dir / "canomap" / "index");
-            fs::rename(index_tmp, dir / "canomap" / "index" / (stem + ".exr"));
-          }
-          if (scene.sensor_depth) {
-            fs::create_directories(dir / "canomap" / "depth_sensor");
-            const RgbImage rgb = scene.image_format == "png" ? readPng(rgb_tmp) : RgbImage();
-            writePng16(dir / "canomap" / "depth_sensor" / (stem + ".png"),
-                       toBopDepth(generator::sensorDepth(z_m, rgb, spec.camera, spec.seed), o.annotate.depth_scale_mm));
-          }
-          fs::rename(rgb_tmp, dir / "rgb" / (stem + "." + scene.image_format));
-          const auto t_annotate = std::chrono::steady_clock::now();
-          annotateFrame(dir, spec, models, annotate);
-          const double annotate_s = seconds(t_annotate);
+          last_reply = std::chrono::steady_clock::now();
+          if (!first_reply) first_reply = last_reply;
+          else cycles_after_first += reply.value("render_s", 0.0);
           if (worker.framesSinceStart() >= o.recycle_every) worker.stop();  // a fresh Blender for the next frames
-          std::lock_guard<std::mutex> lock(mutex);
-          report.cycles_s += reply.value("render_s", 0.0);
-          report.worker_s += reply.value("total_s", 0.0);
-          report.annotate_s += annotate_s;
-          report.frame_s += seconds(t_frame);
-          ++report.rendered;
-          touched_scenes.insert(dir);
+          // The rest of the frame runs while Blender renders the next one (one frame in flight per worker).
+          wait_pending();
+          pending = std::async(std::launch::async, [&, spec, dir, stem, rgb_tmp, depth_tmp, index_tmp, reply, t_frame, f]() -> std::string {
+            try {
+              // Into place: the exact depth (EXR, metres), BOP depth (16-bit PNG), sensor-like depth.
+              Plane<float> z_m = readImageChannel(depth_tmp);
+              for (float& d : z_m.pixels)
+                if (!(d > 0 && d < 1e3f)) d = 0.f;
+              writePng16(dir / "depth" / (stem + ".png"), toBopDepth(z_m, o.annotate.depth_scale_mm));
+              fs::rename(depth_tmp, dir / "canomap" / "depth" / (stem + ".exr"));
+              if (o.keep_index_pass) {
+                fs::create_directories(dir / "canomap" / "index");
+                fs::rename(index_tmp, dir / "canomap" / "index" / (stem + ".exr"));
+              }
+              if (scene.sensor_depth) {
+                fs::create_directories(dir / "canomap" / "depth_sensor");
+                const RgbImage rgb = scene.image_format == "png" ? readPng(rgb_tmp) : RgbImage();
+                writePng16(dir / "canomap" / "depth_sensor" / (stem + ".png"),
+                           toBopDepth(generator::sensorDepth(z_m, rgb, spec.camera, spec.seed), o.annotate.depth_scale_mm));
+              }
+              fs::rename(rgb_tmp, dir / "rgb" / (stem + "." + scene.image_format));
+              const auto t_annotate = std::chrono::steady_clock::now();
+              annotateFrame(dir, spec, models, annotate);  // writes the completion marker last
+              const double annotate_s = seconds(t_annotate);
+              std::lock_guard<std::mutex> lock(mutex);
+              report.cycles_s += reply.value("render_s", 0.0);
+              report.worker_s += reply.value("total_s", 0.0);
+              report.annotate_s += annotate_s;
+              report.frame_s += seconds(t_frame);
+              ++report.rendered;
+              touched_scenes.insert(dir);
+              return "";
+            } catch (const std::exception& e) {
+              return "frame " + std::to_string(f) + ": " + e.what();
+            }
+          });
           done = true;
         } catch (const WorkerFailure& e) {
           error = e.what();  // the worker is dead: restart it and retry this frame
@@ -311,7 +336,13 @@ GenerateReport generateDataset(const GenerateOptions& o) {
       }
       bar.advance();
     }
+    wait_pending();
     worker.stop();
+    if (first_reply) {
+      std::lock_guard<std::mutex> lock(mutex);
+      report.steady_s += std::chrono::duration<double>(last_reply - *first_reply).count();
+      report.steady_cycles_s += cycles_after_first;
+    }
   };
   std::vector<std::thread> threads;
   for (int w = 0; w < workers; ++w) threads.emplace_back(run_worker, w);

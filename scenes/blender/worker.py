@@ -184,6 +184,7 @@ class Worker:
         scene.render.engine = "CYCLES"
         scene.cycles.device = "CPU"
         scene.cycles.use_denoising = False  # Debian's Blender has no OpenImageDenoise
+        scene.render.use_persistent_data = True  # keep Cycles' kernels and data between frames
         scene.render.film_transparent = False
         scene.render.use_file_extension = False
         scene.render.resolution_percentage = 100
@@ -202,6 +203,11 @@ class Worker:
         world = bpy.data.worlds.new("World")
         self.scene.world = world
         world.use_nodes = True
+        # Cycles rebuilds the world's importance map whenever the HDR, its rotation or strength
+        # changes, i.e. every frame; at the automatic resolution (the HDR's) that took 1.8 s of a
+        # 2.9 s 320x240 frame. 256 keeps importance sampling and costs a few milliseconds.
+        world.cycles.sampling_method = "MANUAL"
+        world.cycles.sample_map_resolution = 256
         nodes, links = world.node_tree.nodes, world.node_tree.links
         self.background = nodes["Background"]
         coords = nodes.new("ShaderNodeTexCoord")

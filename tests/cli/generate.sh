@@ -87,6 +87,9 @@ expect_error() {  # CODE PATTERN command...
 }
 expect_error 1 "Blender not found" "$CANOMAP" generate duck -o noblender --blender /nonexistent/blender -n 1 -q
 [ ! -e noblender ] || fail "a failed start left noblender/ behind"
+printf '#!/bin/sh\necho "Blender 2.79 (sub 0)"\n' > old-blender && chmod +x old-blender
+expect_error 1 "Blender 2.79; canomap needs Blender 3.0 or newer" "$CANOMAP" generate duck -o oldblender --blender ./old-blender -n 1 -q
+[ ! -e oldblender ] || fail "a failed start left oldblender/ behind"
 echo '{"camera": {"resolution": [96, 72], "fov": 60}}' > unknown.json
 expect_error 1 "unknown.json: camera.fov: unknown key" "$CANOMAP" generate duck -o bad1 --scene unknown.json -n 1 -q
 echo '{"lights": {"count": [3, 1]}}' > range.json

@@ -20,28 +20,12 @@ namespace {
 
 namespace fs = std::filesystem;
 
-int run(const std::string& command) {
-  const int rc = std::system(command.c_str());
-  return WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
-}
-
+// The data come from the ctest fixture tests/generator/make_agreement_data.sh.
 class BlenderAgreement : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
-    dir_ = test::scratchDir("blender_agreement");
-    const std::string exe = test::canomapExecutable().string();
-    ASSERT_EQ(run(exe + " prepare " + (test::assimpModelDir() / "Collada/duck.dae").string() + " -o " + (dir_ / "duck").string() +
-                  " --diameter 0.12 -q > /dev/null"),
-              0);
-    // Tabletop with half the frames deformed, a tight pixel filter so that Blender's one-sample
-    // ID pass is taken at pixel centres, and few samples (only geometry is compared).
-    std::ofstream(dir_ / "scene.json") << R"({"name": "agreement", "camera": {"model": "realsense-d435", "resolution": [320, 240],
-      "distance_m": [0.3, 0.5]}, "render": {"samples": 4, "filter_width_px": 0.01}, "deformation": {"fraction": 0.5},
-      "clutter": {"count": [3, 5]}, "targets": {"min_visible_fraction": 0.5}})";
-    ASSERT_EQ(run(exe + " generate " + (dir_ / "duck").string() + " -o " + (dir_ / "data").string() + " --scene " + (dir_ / "scene.json").string() +
-                  " -n 6 --seed 7 --keypoints 100 --index-pass -q > " + (dir_ / "generate.log").string() + " 2>&1"),
-              0)
-        << readFile(dir_ / "generate.log");
+    dir_ = CANOMAP_AGREEMENT_DIR;
+    ASSERT_TRUE(fs::exists(dir_ / "data" / "canomap" / "objects.json")) << "run the fixture test generator.agreement_data first";
   }
   static fs::path dir_;
 };

@@ -40,6 +40,10 @@ struct GenerateReport {
   double cycles_s = 0;        // sum over frames of Blender's own render call
   double worker_s = 0;        // sum over frames of the worker's whole request (scene update + render + writes)
   double frame_s = 0;         // sum over frames of everything the driver did for it (incl. annotation)
+  int workers = 1;
+  // Steady state, per worker between its first and last render reply (start-up excluded):
+  double steady_s = 0;         // summed over workers
+  double steady_cycles_s = 0;  // Cycles' render time of the frames in those intervals
   double annotate_s = 0;
   std::vector<std::string> errors;
 };
