@@ -32,6 +32,8 @@ find_package(Threads REQUIRED)
 find_package(BLAS REQUIRED)
 find_package(OpenImageIO CONFIG REQUIRED)  # needs openimageio-tools installed (its config lists them)
 find_package(embree 3.13 CONFIG REQUIRED)
+find_package(Torch REQUIRED)  # libtorch-dev (CPU; a GPU is used when libtorch sees one)
+find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs dnn)
 find_path(STB_INCLUDE_DIR stb_image_write.h PATH_SUFFIXES stb REQUIRED)  # libstb-dev
 find_library(STB_LIBRARY stb REQUIRED)  # libblas.so.3: OpenBLAS through Debian's alternatives (install-deps.sh)
 # SuiteSparse ships no CMake or pkg-config files on Debian 12: find CHOLMOD by hand.
@@ -44,6 +46,7 @@ target_link_libraries(canomap_cholmod INTERFACE ${CHOLMOD_LIBRARY})
 add_subdirectory(core)
 add_subdirectory(annotator)
 add_subdirectory(generator)
+add_subdirectory(trainer)
 add_subdirectory(cli)
 
 if(CANOMAP_BUILD_TESTS)

@@ -7,6 +7,7 @@
 #include "canomap/annotator/annotate.hpp"
 #include "canomap/annotator/prepare.hpp"
 #include "canomap/generator/generate.hpp"
+#include "canomap/trainer/train.hpp"
 #include "canomap/core/error.hpp"
 #include "canomap/core/progress.hpp"
 #include "canomap/core/version.hpp"
@@ -112,6 +113,39 @@ int main(int argc, char** argv) {
   merge->add_option("-o,--output", merge_out, "Merged dataset folder (may be one of the shards)")->required();
   merge->add_flag("-q,--quiet", merge_quiet, "No progress output");
 
+  canomap::TrainOptions tr;
+  std::string tr_input;
+  auto* train = app.add_subcommand("train", "Datasets -> a CSE canonical-mapping model (libtorch, CPU by default)");
+  train->add_option("DATA", tr.datasets, "Datasets made by canomap generate")->required()->check(CLI::ExistingDirectory);
+  train->add_option("-o,--output", tr.run_dir, "Run folder: config.json, checkpoint.pt, metrics.csv, curves.png")->required();
+  train->add_option("--config", tr.config, "Model: small (CPU) or resnet50-fpn (the paper's backbone)")->check(CLI::IsMember({"small", "resnet50-fpn"}))->capture_default_str();
+  train->add_option("--init-weights", tr.init_weights, "resnet50-fpn: backbone weights (a torch::save archive a user converted)")->check(CLI::ExistingFile);
+  auto* steps = train->add_option("--steps", tr.steps, "Optimizer steps")->check(CLI::PositiveNumber)->capture_default_str();
+  train->add_option("--minutes", tr.minutes, "Stop (with a checkpoint) after this many minutes")->check(CLI::PositiveNumber);
+  (void)steps;
+  train->add_option("--batch", tr.batch, "Images per step")->check(CLI::Range(1, 1024))->capture_default_str();
+  train->add_option("--input", tr_input, "Network input WxH (default 320x240; multiples of 8)");
+  train->add_option("--val", tr.val_datasets, "Held-out datasets (default: the last 10% of the training images)")->check(CLI::ExistingDirectory);
+  train->add_option("--seed", tr.seed, "Seed of the initialisation, data order and augmentation")->capture_default_str();
+  train->add_option("--lr", tr.lr, "Peak learning rate (AdamW, warm-up then cosine)")->check(CLI::PositiveNumber)->capture_default_str();
+  train->add_option("--validate-every", tr.validate_every, "Validation interval in steps")->check(CLI::PositiveNumber)->capture_default_str();
+  train->add_option("--checkpoint-every", tr.checkpoint_every, "Checkpoint interval in steps")->check(CLI::PositiveNumber)->capture_default_str();
+  train->add_option("--dense-points", tr.dense_points, "Pixels per instance sampled from the dense vertex maps")->check(CLI::NonNegativeNumber)->capture_default_str();
+  train->add_option("-j,--threads", tr.threads, "Torch threads (0: all cores)")->check(CLI::NonNegativeNumber)->capture_default_str();
+  train->add_option("--loader-threads", tr.loader_threads, "Data loading threads")->check(CLI::Range(1, 64))->capture_default_str();
+  train->add_option("--sigma-e", tr.sigma_e, "Embedding temperature of the soft embedding loss")->check(CLI::PositiveNumber)->capture_default_str();
+  train->add_option("--sigma-g", tr.sigma_g_fraction, "Geodesic temperature, as a fraction of the object's diameter")->check(CLI::PositiveNumber)->capture_default_str();
+  train->add_option("--flip", tr.flip_probability, "Probability of a horizontal flip (through the symmetry map; 0 for asymmetric objects)")->check(CLI::Range(0.0, 1.0))->capture_default_str();
+  train->add_option("--stop-after", tr.stop_after, "Stop (with a checkpoint) after this many steps of this invocation: training in slices")->check(CLI::PositiveNumber);
+  train->add_flag("--resume", tr.resume, "Continue the run in the output folder exactly where it stopped");
+  train->add_flag("-q,--quiet", tr.quiet, "No progress output");
+
+  canomap::ExportOptions ex;
+  auto* exportc = app.add_subcommand("export", "A training run -> one deployable model file");
+  exportc->add_option("RUN", ex.run_dir, "Training run folder")->required()->check(CLI::ExistingDirectory);
+  exportc->add_option("-o,--output", ex.output, "Model file (.cmap)")->required();
+  exportc->add_option("--onnx", ex.onnx, "Also write the network as ONNX");
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {
@@ -169,6 +203,29 @@ int main(int argc, char** argv) {
       for (const auto& e : r.errors) std::fprintf(stderr, "canomap: error: %s\n", e.c_str());
       std::printf("%s %d frames: %d with problems\n", ann_check ? "checked" : "annotated", r.frames, r.failed);
       return r.errors.empty() ? 0 : 1;
+    }
+    if (*train) {
+      if (!tr_input.empty()) {
+        int w = 0, h = 0;
+        char x = 0;
+        if (std::sscanf(tr_input.c_str(), "%d%c%d", &w, &x, &h) != 3 || (x != 'x' && x != 'X')) {
+          std::fprintf(stderr, "canomap: error: --input: expected WxH, got %s (see canomap --help)\n", tr_input.c_str());
+          return 2;
+        }
+        tr.input_width = w, tr.input_height = h;
+      }
+      const canomap::TrainReport r = canomap::trainModel(tr);
+      std::printf("trained %lld steps into %s: %.1f images/s, final loss %.4f", (long long)r.steps_done, tr.run_dir.c_str(), r.images_per_s, r.final_loss);
+      if (r.val_median_geodesic_error >= 0)
+        std::printf("; validation: geodesic error median %.3f of the diameter, %.1f%% under 5%%, %.1f%% under 10%%, GPS %.3f, mask IoU %.3f",
+                    r.val_median_geodesic_error, 100 * r.val_under_5, 100 * r.val_under_10, r.val_gps, r.val_mask_iou);
+      std::printf("\n");
+      return 0;
+    }
+    if (*exportc) {
+      canomap::exportModel(ex);
+      std::printf("wrote %s\n", ex.output.c_str());
+      return 0;
     }
     if (*merge) {
       std::vector<std::filesystem::path> shards(merge_shards.begin(), merge_shards.end());

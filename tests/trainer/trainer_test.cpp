@@ -1,0 +1,140 @@
+// The trainer's pieces against hand-computed values: the soft embedding loss, the centre focal
+// loss, point sampling on the stride-4 maps, and the flip augmentation through the symmetry map.
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "canomap/core/image.hpp"
+#include "dataset.hpp"
+#include "model.hpp"
+#include "test_meshes.hpp"
+
+namespace canomap::trainer {
+namespace {
+
+TEST(Losses, SoftEmbeddingLossMatchesHandComputedValue) {
+  // Three vertices on a path 0 - 1 - 2 (geodesics 0, 1, 2), unit embeddings in 2-D.
+  const auto E = torch::tensor({{1.0f, 0.0f}, {0.0f, 1.0f}, {-1.0f, 0.0f}});
+  const auto e = torch::tensor({{1.0f, 0.0f}, {0.6f, 0.8f}});
+  const auto G = torch::tensor({{0.0f, 1.0f, 2.0f}, {1.0f, 0.0f, 1.0f}});  // rows of gt vertices 0 and 1
+  const double sigma_e = 0.5, sigma_g = 0.7;
+  double expected = 0;
+  const double ev[2][2] = {{1, 0}, {0.6, 0.8}}, Ev[3][2] = {{1, 0}, {0, 1}, {-1, 0}}, Gv[2][3] = {{0, 1, 2}, {1, 0, 1}};
+  for (int p = 0; p < 2; ++p) {
+    double logits[3], z = 0, zq = 0, q[3];
+    for (int k = 0; k < 3; ++k) {
+      const double d2 = std::pow(ev[p][0] - Ev[k][0], 2) + std::pow(ev[p][1] - Ev[k][1], 2);
+      logits[k] = -d2 / sigma_e;
+      z += std::exp(logits[k]);
+      q[k] = std::exp(-Gv[p][k] / sigma_g);
+      zq += q[k];
+    }
+    for (int k = 0; k < 3; ++k) expected -= q[k] / zq * (logits[k] - std::log(z));
+  }
+  expected /= 2;
+  EXPECT_NEAR(softEmbeddingLoss(e, E, G, sigma_e, sigma_g).item<double>(), expected, 1e-5);
+}
+
+TEST(Losses, CentreFocalLossMatchesHandComputedValue) {
+  const auto logits = torch::tensor({0.5f, -1.0f, 2.0f, 0.0f}).view({1, 1, 2, 2});
+  const auto target = torch::tensor({1.0f, 0.5f, 0.0f, 0.25f}).view({1, 1, 2, 2});
+  auto sig = [](double x) { return 1 / (1 + std::exp(-x)); };
+  double expected = -std::log(sig(0.5)) * std::pow(1 - sig(0.5), 2);  // the one peak
+  const double l[3] = {-1.0, 2.0, 0.0}, t[3] = {0.5, 0.0, 0.25};
+  for (int i = 0; i < 3; ++i) expected += -std::log(1 - sig(l[i])) * std::pow(sig(l[i]), 2) * std::pow(1 - t[i], 4);
+  EXPECT_NEAR(centreFocalLoss(logits, target).item<double>(), expected, 1e-5);  // one peak: normalized by 1
+}
+
+TEST(Points, SamplingTheStride4MapIsExactOnLinearFields) {
+  // A map whose cell (i, j) holds its centre's input-pixel coordinates (4j + 1.5, 4i + 1.5):
+  // bilinear sampling at any interior input pixel must return that pixel's coordinates.
+  const int W = 64, H = 48;
+  auto map = torch::empty({2, 2, H / 4, W / 4});
+  for (int b = 0; b < 2; ++b)
+    for (int i = 0; i < H / 4; ++i)
+      for (int j = 0; j < W / 4; ++j) map[b][0][i][j] = 4 * j + 1.5f, map[b][1][i][j] = 4 * i + 1.5f + 100 * b;
+  const auto xy = torch::tensor({{10.0f, 20.0f}, {33.25f, 7.5f}, {5.0f, 40.0f}});
+  const auto batch = torch::tensor({0, 0, 1}, torch::kLong);
+  const auto s = samplePoints(map, batch, xy, W, H);
+  ASSERT_EQ(s.size(0), 3);
+  EXPECT_NEAR(s[0][0].item<float>(), 10.0f, 1e-4);
+  EXPECT_NEAR(s[0][1].item<float>(), 20.0f, 1e-4);
+  EXPECT_NEAR(s[1][0].item<float>(), 33.25f, 1e-4);
+  EXPECT_NEAR(s[1][1].item<float>(), 7.5f, 1e-4);
+  EXPECT_NEAR(s[2][1].item<float>(), 140.0f, 1e-4) << "the third point reads image 1";
+}
+
+TEST(Augmentation, FlipMirrorsTheImageAndMapsVerticesThroughTheSymmetry) {
+  const auto dir = test::scratchDir("trainer_flip");
+  // A 64 x 48 image with a gradient and a rectangle instance.
+  RgbImage img(64, 48);
+  for (int y = 0; y < 48; ++y)
+    for (int x = 0; x < 64; ++x) img.at(x, y)[0] = uint8_t(4 * x), img.at(x, y)[1] = uint8_t(5 * y), img.at(x, y)[2] = uint8_t((x * y) % 256);
+  writePng(dir / "im.png", img);
+  TrainingSet set;
+  auto obj = std::make_shared<ObjectData>();
+  obj->name = "thing";
+  obj->vertices = 4;
+  obj->symmetry = {1, 0, 3, 2};
+  set.objects.push_back(obj);
+  ImageRecord r;
+  r.image = dir / "im.png";
+  r.width = 64, r.height = 48;
+  InstanceLabel inst;
+  inst.bbox[0] = 20, inst.bbox[1] = 10, inst.bbox[2] = 16, inst.bbox[3] = 12;
+  // RLE (column-major) of a 16 x 12 rectangle at (20, 10) in a 48-row image.
+  std::vector<uint8_t> mask(64 * 48, 0);
+  for (int y = 10; y < 22; ++y)
+    for (int x = 20; x < 36; ++x) mask[size_t(y) * 64 + x] = 1;
+  std::vector<int64_t> counts;
+  uint8_t cur = 0;
+  int64_t run = 0;
+  for (int x = 0; x < 64; ++x)
+    for (int y = 0; y < 48; ++y) {
+      if (mask[size_t(y) * 64 + x] != cur) counts.push_back(run), run = 0, cur ^= 1;
+      ++run;
+    }
+  counts.push_back(run);
+  std::string rle;
+  for (size_t i = 0; i < counts.size(); ++i) {
+    int64_t x = counts[i] - (i > 2 ? counts[i - 2] : 0);
+    bool more = true;
+    while (more) {
+      int64_t c = x & 0x1f;
+      x >>= 5;
+      more = (c & 0x10) ? x != -1 : x != 0;
+      if (more) c |= 0x20;
+      rle.push_back(char(c + 48));
+    }
+  }
+  ASSERT_EQ(decodeCocoRle(rle, 64, 48), mask);
+  inst.rle = rle;
+  inst.keypoints = {{22.0f, 12.0f, 0}, {30.5f, 15.25f, 2}, {34.0f, 20.0f, 3}};
+  r.instances.push_back(inst);
+  AugmentOptions a;
+  a.width = 64, a.height = 48, a.dense_points = 0, a.color_jitter = 0, a.blur_probability = 0, a.noise_sigma = 0;
+  a.flip_probability = 0.0;
+  const Sample plain = makeSample(r, set, a, 123);
+  a.flip_probability = 1.0;
+  const Sample flipped = makeSample(r, set, a, 123);
+  ASSERT_FALSE(plain.flipped);
+  ASSERT_TRUE(flipped.flipped);
+  ASSERT_EQ(plain.points.size(), flipped.points.size());
+  for (size_t i = 0; i < plain.points.size(); ++i) {
+    EXPECT_NEAR(flipped.points[i].x, 63.0f - plain.points[i].x, 1e-4);
+    EXPECT_NEAR(flipped.points[i].y, plain.points[i].y, 1e-4);
+    EXPECT_EQ(flipped.points[i].vertex, obj->symmetry[size_t(plain.points[i].vertex)]);
+  }
+  double worst = 0;
+  for (int c = 0; c < 3; ++c)
+    for (int y = 0; y < 48; ++y)
+      for (int x = 0; x < 64; ++x)
+        worst = std::max(worst, double(std::abs(flipped.image[(size_t(c) * 48 + y) * 64 + x] - plain.image[(size_t(c) * 48 + y) * 64 + (63 - x)])));
+  EXPECT_LT(worst, 1e-4) << "the flipped image is the mirror image";
+  // The segmentation target is mirrored too (stride-4 cells).
+  for (int y = 0; y < 12; ++y)
+    for (int x = 0; x < 16; ++x) EXPECT_EQ(flipped.segmentation[size_t(y) * 16 + x], plain.segmentation[size_t(y) * 16 + (15 - x)]);
+}
+
+}  // namespace
+}  // namespace canomap::trainer

@@ -1,0 +1,66 @@
+// `canomap train` and `canomap export`: a Continuous Surface Embeddings model (Section III-C of
+// the paper; ../shared/reference/cse-facts.md) trained with libtorch, on the CPU by default.
+// Architectures, losses and defaults: docs/train.md.
+#pragma once
+
+#include <cstdint>
+#include <filesystem>
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace canomap {
+
+struct TrainOptions {
+  std::vector<std::filesystem::path> datasets;  // made by canomap generate, or detectron2-style CSE COCO
+  std::filesystem::path run_dir;
+  std::string config = "small";               // small | resnet50-fpn
+  std::filesystem::path init_weights;         // resnet50-fpn: ImageNet weights a user converted (torch::save archive)
+  int64_t steps = 2000;                       // optimizer steps (or stop after `minutes`)
+  double minutes = 0;                         // > 0: stop after this wall time (a checkpoint is written)
+  int batch = 8;
+  int input_width = 320, input_height = 240;  // network input; images are scaled and cropped to it
+  std::vector<std::filesystem::path> val_datasets;  // held-out data; default: the last 10% of the scenes' frames
+  double val_fraction = 0.1;
+  uint64_t seed = 0;
+  bool resume = false;
+  int64_t stop_after = 0;                     // > 0: stop after this many steps of this call (checkpointed)
+
+  // Optimisation (AdamW with linear warm-up and cosine decay; see docs/train.md for why not SGD).
+  double lr = 2e-3, weight_decay = 1e-4, grad_clip = 1.0;
+  int warmup_steps = 100;
+  // Losses.
+  double sigma_e = 0.1;          // embedding temperature (|e - E|^2 lies in [0, 4])
+  double sigma_g_fraction = 0.05;  // geodesic temperature as a fraction of the object's diameter
+  double weight_embedding = 1.0, weight_segmentation = 1.0, weight_centre = 1.0, weight_size = 0.1;
+  int dense_points = 128;        // pixels per instance sampled from the dense vertex maps (0: keypoints only)
+  int embedding_dim = 16;
+  // Augmentation.
+  double flip_probability = 0.5;    // through the symmetry map; off for objects without one
+  double scale_min = 0.75, scale_max = 1.3;
+  double color_jitter = 0.3, blur_probability = 0.2, noise_sigma = 0.02;
+
+  int checkpoint_every = 500, validate_every = 250, val_images = 64;
+  int threads = 0;         // torch threads (0: all cores)
+  int loader_threads = 1;  // decoding + augmentation threads (prefetching)
+  bool quiet = false;
+};
+
+struct TrainReport {
+  int64_t steps_done = 0;
+  double images_per_s = 0;
+  double final_loss = 0;
+  double val_median_geodesic_error = -1;  // fraction of the diameter
+  double val_under_5 = -1, val_under_10 = -1, val_gps = -1, val_mask_iou = -1;
+};
+
+TrainReport trainModel(const TrainOptions& options);
+
+struct ExportOptions {
+  std::filesystem::path run_dir;
+  std::filesystem::path output;  // model.cmap
+  std::filesystem::path onnx;    // optional
+};
+void exportModel(const ExportOptions& options);
+
+}  // namespace canomap

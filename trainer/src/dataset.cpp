@@ -1,0 +1,292 @@
+#include "dataset.hpp"
+
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+
+#include "canomap/core/error.hpp"
+#include "canomap/core/image.hpp"
+#include "canomap/core/json_fields.hpp"
+#include "canomap/core/mesh_io.hpp"
+
+namespace canomap::trainer {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+uint64_t mixSeed(uint64_t a, uint64_t b) {
+  uint64_t x = a ^ (b + 0x9E3779B97F4A7C15ull + (a << 6) + (a >> 2));
+  x = (x ^ (x >> 30)) * 0xBF58476D1CE4E5B9ull;
+  x = (x ^ (x >> 27)) * 0x94D049BB133111EBull;
+  return x ^ (x >> 31);
+}
+
+void ObjectData::geodesicRow(int32_t a, float* out) const {
+  const _Float16* row = geodesics->as<_Float16>() + size_t(a) * size_t(vertices);
+  for (int64_t k = 0; k < vertices; ++k) out[k] = float(row[k]);
+}
+
+float ObjectData::geodesic(int32_t a, int32_t b) const { return float(geodesics->as<_Float16>()[size_t(a) * size_t(vertices) + size_t(b)]); }
+
+std::shared_ptr<ObjectData> loadObjectData(const fs::path& bundle) {
+  auto o = std::make_shared<ObjectData>();
+  const fs::path info_file = bundle / "object.json";
+  JsonFields info(readJsonFile(info_file), info_file);
+  o->name = info.string("name");
+  o->bundle = fs::absolute(bundle);
+  o->diameter_m = info.number("diameter_m");
+  o->vertices = info.integer("vertex_count");
+  NpyInfo phi_info;
+  o->phi = readNpy<float>(bundle / "lbo_basis.npy", &phi_info);
+  if (phi_info.shape.size() != 2 || phi_info.shape[0] != o->vertices)
+    throw InputError(bundle / "lbo_basis.npy", "shape", "expected [" + std::to_string(o->vertices) + ", K]");
+  o->K = int(phi_info.shape[1]);
+  if (fs::exists(bundle / "symmetry.npy")) o->symmetry = readNpy<int32_t>(bundle / "symmetry.npy");
+  o->geodesics = std::make_shared<MappedNpy>(MappedNpy::open(bundle / "geodesics.npy"));
+  if (o->geodesics->info().dtype != DType::Float16 || o->geodesics->info().shape != std::vector<int64_t>{o->vertices, o->vertices})
+    throw InputError(bundle / "geodesics.npy", "shape", "expected [N, N] float16 with N = " + std::to_string(o->vertices));
+  const TriangleMesh canonical = readPly(bundle / "canonical.ply");
+  o->canonical = canonical.vertices;
+  o->faces = canonical.faces;
+  return o;
+}
+
+int TrainingSet::objectIndex(const std::string& name) const {
+  for (size_t i = 0; i < objects.size(); ++i)
+    if (objects[i]->name == name) return int(i);
+  return -1;
+}
+
+TrainingSet loadTrainingSet(const std::vector<fs::path>& datasets, std::vector<std::shared_ptr<ObjectData>> objects) {
+  TrainingSet set;
+  set.objects = std::move(objects);
+  for (const fs::path& data : datasets) {
+    const fs::path objects_file = data / "canomap" / "objects.json";
+    JsonFields top(readJsonFile(objects_file), objects_file);
+    for (JsonFields o : top.objects("objects")) {
+      const std::string name = o.string("name");
+      if (set.objectIndex(name) < 0) set.objects.push_back(loadObjectData(o.string("bundle")));
+    }
+    const std::string split = top.object("settings").string("split", "train_pbr");
+    const fs::path split_dir = data / split;
+    if (!fs::is_directory(split_dir)) throw InputError(split_dir, "", "no such split folder");
+    std::vector<fs::path> scenes;
+    for (const auto& e : fs::directory_iterator(split_dir))
+      if (e.is_directory()) scenes.push_back(e.path());
+    std::sort(scenes.begin(), scenes.end());
+    for (const fs::path& scene : scenes) {
+      const fs::path coco_file = scene / "scene_gt_coco.json";
+      const json coco = readJsonFile(coco_file);
+      std::map<int, size_t> by_id;
+      for (const json& im : coco.at("images")) {
+        ImageRecord r;
+        r.image = scene / im.at("file_name").get<std::string>();
+        r.width = im.at("width").get<int>();
+        r.height = im.at("height").get<int>();
+        char stem[16];
+        std::snprintf(stem, sizeof stem, "%06d", im.at("id").get<int>());
+        if (fs::exists(scene / "canomap" / "vertex" / (std::string(stem) + ".exr"))) {
+          r.vertex_map = scene / "canomap" / "vertex" / (std::string(stem) + ".exr");
+          r.instance_map = scene / "canomap" / "instance" / (std::string(stem) + ".png");
+        }
+        by_id[im.at("id").get<int>()] = set.images.size();
+        set.images.push_back(std::move(r));
+      }
+      for (const json& a : coco.at("annotations")) {
+        if (a.value("ignore", false)) continue;
+        for (const char* key : {"dp_x", "dp_y", "dp_vertex", "ref_model"})
+          if (!a.contains(key)) throw InputError(coco_file, std::string("annotations[") + std::to_string(a.value("id", 0)) + "]." + key, "missing (not a CSE annotation)");
+        InstanceLabel l;
+        l.object = set.objectIndex(a.at("ref_model").get<std::string>());
+        if (l.object < 0) throw InputError(coco_file, "ref_model", "unknown object " + a.at("ref_model").get<std::string>());
+        l.gt_id = a.value("gt_id", 0);
+        for (int k = 0; k < 4; ++k) l.bbox[k] = a.at("bbox")[k].get<float>();
+        l.rle = a.at("segmentation").at("counts").get<std::string>();
+        const auto& dx = a.at("dp_x");
+        const auto& dy = a.at("dp_y");
+        const auto& dv = a.at("dp_vertex");
+        for (size_t k = 0; k < dx.size(); ++k) {
+          // x_img = x0 + dp_x * w / 256 in continuous coordinates; pixel centres are at +0.5.
+          LabelPoint p;
+          p.x = l.bbox[0] + dx[k].get<float>() * l.bbox[2] / 256.f - 0.5f;
+          p.y = l.bbox[1] + dy[k].get<float>() * l.bbox[3] / 256.f - 0.5f;
+          p.vertex = dv[k].get<int32_t>();
+          if (p.vertex < 0 || p.vertex >= set.objects[size_t(l.object)]->vertices) throw InputError(coco_file, "dp_vertex", "vertex id out of range");
+          l.keypoints.push_back(p);
+        }
+        auto it = by_id.find(a.at("image_id").get<int>());
+        if (it == by_id.end()) throw InputError(coco_file, "annotations.image_id", "no such image");
+        set.images[it->second].instances.push_back(std::move(l));
+      }
+    }
+  }
+  return set;
+}
+
+std::vector<uint8_t> decodeCocoRle(const std::string& s, int width, int height) {
+  std::vector<int64_t> counts;
+  size_t p = 0;
+  while (p < s.size()) {
+    int64_t x = 0;
+    int k = 0;
+    bool more = true;
+    while (more) {
+      if (p >= s.size()) throw Error("truncated RLE");
+      const int64_t c = int64_t(s[p]) - 48;
+      x |= (c & 0x1f) << (5 * k);
+      more = c & 0x20;
+      ++p, ++k;
+      if (!more && (c & 0x10)) x |= -1ll << (5 * k);
+    }
+    if (counts.size() > 2) x += counts[counts.size() - 2];
+    counts.push_back(x);
+  }
+  std::vector<uint8_t> mask(size_t(width) * height, 0);
+  int64_t at = 0;
+  uint8_t v = 0;
+  for (int64_t c : counts) {
+    for (int64_t i = 0; i < c && at < int64_t(mask.size()); ++i, ++at) mask[size_t(at % height) * width + size_t(at / height)] = v;
+    v ^= 1;
+  }
+  return mask;
+}
+
+Sample makeSample(const ImageRecord& r, const TrainingSet& set, const AugmentOptions& o, uint64_t seed) {
+  std::mt19937_64 rng(seed);
+  auto uniform = [&](double a, double b) { return a + (b - a) * (double(rng() >> 11) * 0x1.0p-53); };
+  cv::Mat bgr = cv::imread(r.image.string(), cv::IMREAD_COLOR);
+  if (bgr.empty()) throw InputError(r.image, "", "cannot decode the image");
+  // Instance labels per pixel: the dense instance map, or the RLE masks.
+  cv::Mat labels(bgr.rows, bgr.cols, CV_8U, cv::Scalar(0));
+  for (size_t i = 0; i < r.instances.size(); ++i) {
+    const auto m = decodeCocoRle(r.instances[i].rle, bgr.cols, bgr.rows);
+    for (int y = 0; y < bgr.rows; ++y)
+      for (int x = 0; x < bgr.cols; ++x)
+        if (m[size_t(y) * bgr.cols + x]) labels.at<uint8_t>(y, x) = uint8_t(i + 1);
+  }
+  // Flip only when every object in the image has a symmetry map.
+  bool can_flip = o.augment;
+  for (const auto& inst : r.instances) can_flip = can_flip && !set.objects[size_t(inst.object)]->symmetry.empty();
+  const bool flip = can_flip && uniform(0, 1) < o.flip_probability;
+
+  // Affine map input image -> network input: scale, translate (and mirror).
+  const double base = std::min(double(o.width) / bgr.cols, double(o.height) / bgr.rows);
+  const double s = o.augment ? base * uniform(o.scale_min, o.scale_max) : base;
+  double tx = (o.width - bgr.cols * s) / 2, ty = (o.height - bgr.rows * s) / 2;
+  if (o.augment) {
+    // Keep the first instance's box centre in view.
+    double cx = bgr.cols / 2.0, cy = bgr.rows / 2.0;
+    if (!r.instances.empty()) cx = r.instances[0].bbox[0] + r.instances[0].bbox[2] / 2, cy = r.instances[0].bbox[1] + r.instances[0].bbox[3] / 2;
+    const double jitter_x = std::abs(o.width - bgr.cols * s) / 2 + 0.25 * o.width, jitter_y = std::abs(o.height - bgr.rows * s) / 2 + 0.25 * o.height;
+    tx = o.width / 2.0 - cx * s + uniform(-jitter_x, jitter_x) * 0.5;
+    ty = o.height / 2.0 - cy * s + uniform(-jitter_y, jitter_y) * 0.5;
+  }
+  cv::Mat M = (cv::Mat_<double>(2, 3) << s, 0, tx, 0, s, ty);
+  if (flip) M = (cv::Mat_<double>(2, 3) << -s, 0, o.width - 1 - tx, 0, s, ty);
+  cv::Mat warped, warped_labels;
+  cv::warpAffine(bgr, warped, M, cv::Size(o.width, o.height), cv::INTER_LINEAR, cv::BORDER_REFLECT101);
+  cv::warpAffine(labels, warped_labels, M, cv::Size(o.width, o.height), cv::INTER_NEAREST, cv::BORDER_CONSTANT, cv::Scalar(0));
+  auto map = [&](double x, double y) {
+    return std::pair<float, float>(float(M.at<double>(0, 0) * x + M.at<double>(0, 2)), float(M.at<double>(1, 1) * y + M.at<double>(1, 2)));
+  };
+
+  Sample out;
+  out.flipped = flip;
+  // Photometric augmentation in float RGB.
+  cv::Mat rgb;
+  cv::cvtColor(warped, rgb, cv::COLOR_BGR2RGB);
+  rgb.convertTo(rgb, CV_32FC3, 1.0 / 255.0);
+  if (o.augment) {
+    const double brightness = uniform(-o.color_jitter, o.color_jitter) * 0.4, contrast = 1 + uniform(-o.color_jitter, o.color_jitter);
+    const double saturation = 1 + uniform(-o.color_jitter, o.color_jitter);
+    cv::Mat grey;
+    cv::cvtColor(rgb, grey, cv::COLOR_RGB2GRAY);
+    cv::Mat grey3;
+    cv::cvtColor(grey, grey3, cv::COLOR_GRAY2RGB);
+    rgb = grey3 + (rgb - grey3) * saturation;
+    const cv::Scalar mean = cv::mean(rgb);
+    rgb = (rgb - mean) * contrast + mean + cv::Scalar::all(brightness);
+    if (uniform(0, 1) < o.blur_probability) {
+      const double sigma = uniform(0.3, 1.5);
+      cv::GaussianBlur(rgb, rgb, cv::Size(0, 0), sigma);
+    }
+    if (o.noise_sigma > 0) {
+      cv::Mat noise(rgb.size(), CV_32FC3);
+      cv::theRNG().state = rng();  // OpenCV's RNG, seeded from ours
+      cv::randn(noise, cv::Scalar::all(0), cv::Scalar::all(uniform(0, o.noise_sigma)));
+      rgb += noise;
+    }
+  }
+  const int W = o.width, H = o.height;
+  out.image.resize(size_t(3) * W * H);
+  static const float kMean[3] = {0.485f, 0.456f, 0.406f}, kStd[3] = {0.229f, 0.224f, 0.225f};  // ImageNet statistics
+  for (int y = 0; y < H; ++y) {
+    const cv::Vec3f* row = rgb.ptr<cv::Vec3f>(y);
+    for (int x = 0; x < W; ++x)
+      for (int c = 0; c < 3; ++c) out.image[(size_t(c) * H + y) * W + x] = (std::clamp(row[x][c], 0.f, 1.f) - kMean[c]) / kStd[c];
+  }
+
+  // Targets at stride 4.
+  const int w4 = W / kStride, h4 = H / kStride, C = int(set.objects.size());
+  out.segmentation.assign(size_t(w4) * h4, 0);
+  out.centre.assign(size_t(C) * w4 * h4, 0.f);
+  out.size.assign(size_t(2) * w4 * h4, 0.f);
+  out.size_weight.assign(size_t(w4) * h4, 0.f);
+  for (int y = 0; y < h4; ++y)
+    for (int x = 0; x < w4; ++x) {
+      const uint8_t l = warped_labels.at<uint8_t>(y * kStride + kStride / 2, x * kStride + kStride / 2);
+      if (l) out.segmentation[size_t(y) * w4 + x] = r.instances[l - 1].object + 1;
+    }
+  for (size_t i = 0; i < r.instances.size(); ++i) {
+    const InstanceLabel& inst = r.instances[i];
+    auto [ax, ay] = map(inst.bbox[0], inst.bbox[1]);
+    auto [bx, by] = map(inst.bbox[0] + inst.bbox[2], inst.bbox[1] + inst.bbox[3]);
+    const double x0 = std::max(0.0, double(std::min(ax, bx))), x1 = std::min(double(W), double(std::max(ax, bx)));
+    const double y0 = std::max(0.0, double(std::min(ay, by))), y1 = std::min(double(H), double(std::max(ay, by)));
+    if (x1 - x0 < 2 || y1 - y0 < 2) continue;
+    const double cx = (x0 + x1) / 2 / kStride - 0.5, cy = (y0 + y1) / 2 / kStride - 0.5;
+    const double sigma = std::max(0.8, std::sqrt((x1 - x0) * (y1 - y0)) / kStride / 6.0);
+    float* heat = out.centre.data() + size_t(inst.object) * w4 * h4;
+    for (int y = 0; y < h4; ++y)
+      for (int x = 0; x < w4; ++x) {
+        const double g = std::exp(-((x - cx) * (x - cx) + (y - cy) * (y - cy)) / (2 * sigma * sigma));
+        heat[size_t(y) * w4 + x] = std::max(heat[size_t(y) * w4 + x], float(g));
+      }
+    const int px = std::clamp(int(std::lround(cx)), 0, w4 - 1), py = std::clamp(int(std::lround(cy)), 0, h4 - 1);
+    heat[size_t(py) * w4 + px] = 1.f;
+    out.size[size_t(py) * w4 + px] = float((x1 - x0) / W);
+    out.size[size_t(w4) * h4 + size_t(py) * w4 + px] = float((y1 - y0) / H);
+    out.size_weight[size_t(py) * w4 + px] = 1.f;
+  }
+
+  // Points: the keypoints, plus pixels sampled from the dense vertex map.
+  auto add_point = [&](float x, float y, int32_t vertex, int object) {
+    auto [u, v] = map(x, y);
+    if (u < 0 || v < 0 || u > W - 1 || v > H - 1) return;
+    const ObjectData& obj = *set.objects[size_t(object)];
+    out.points.push_back({u, v, flip ? obj.symmetry[size_t(vertex)] : vertex});
+    out.point_object.push_back(object);
+  };
+  for (const auto& inst : r.instances)
+    for (const auto& p : inst.keypoints) add_point(p.x, p.y, p.vertex, inst.object);
+  if (o.dense_points > 0 && !r.vertex_map.empty()) {
+    const Plane<uint32_t> vertex = readExrUint(r.vertex_map);
+    const Plane<uint8_t> instance = readPngGray(r.instance_map);
+    for (const auto& inst : r.instances) {
+      std::vector<std::pair<int, int>> pixels;
+      for (int y = 0; y < instance.height; ++y)
+        for (int x = 0; x < instance.width; ++x)
+          if (instance.at(x, y) == inst.gt_id + 1 && vertex.at(x, y) > 0) pixels.emplace_back(x, y);
+      for (int k = 0; k < o.dense_points && !pixels.empty(); ++k) {
+        const auto [x, y] = pixels[size_t(rng() % pixels.size())];
+        add_point(float(x), float(y), int32_t(vertex.at(x, y) - 1), inst.object);
+      }
+    }
+  }
+  return out;
+}
+
+}  // namespace canomap::trainer

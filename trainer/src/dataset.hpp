@@ -1,0 +1,96 @@
+// Training data for the CSE model: images with per-instance masks, boxes and (pixel, vertex)
+// labels from canomap datasets, the objects' fixed LBO bases, symmetry maps and geodesics, and
+// the seeded augmentation that turns a record into a network-sized sample. No torch here.
+#pragma once
+
+#include <cstdint>
+#include <filesystem>
+#include <memory>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "canomap/core/mesh.hpp"
+#include "canomap/core/npy.hpp"
+
+namespace canomap::trainer {
+
+struct ObjectData {
+  std::string name;
+  std::filesystem::path bundle;
+  double diameter_m = 0;
+  int64_t vertices = 0;
+  int K = 0;
+  std::vector<float> phi;          // [N, K] row-major (lbo_basis.npy)
+  std::vector<int32_t> symmetry;   // [N] mirror vertex, empty when the bundle has none
+  std::shared_ptr<MappedNpy> geodesics;  // [N, N] float16 metres
+  Vertices canonical;              // canonical.ply (for export)
+  Faces faces;
+  // Geodesic row of vertex a (metres) into out[0..N).
+  void geodesicRow(int32_t a, float* out) const;
+  float geodesic(int32_t a, int32_t b) const;
+};
+std::shared_ptr<ObjectData> loadObjectData(const std::filesystem::path& bundle);
+
+struct LabelPoint {
+  float x = 0, y = 0;   // pixel coordinates, centres at integers
+  int32_t vertex = 0;   // canonical vertex
+};
+
+struct InstanceLabel {
+  int object = 0;  // index into TrainingSet::objects
+  int gt_id = 0;
+  float bbox[4] = {0, 0, 0, 0};  // COCO [x, y, w, h]
+  std::string rle;               // COCO compressed RLE of the visible mask
+  std::vector<LabelPoint> keypoints;
+};
+
+struct ImageRecord {
+  std::filesystem::path image;
+  int width = 0, height = 0;
+  std::vector<InstanceLabel> instances;
+  std::filesystem::path vertex_map, instance_map;  // canomap dense maps (empty when absent)
+};
+
+struct TrainingSet {
+  std::vector<std::shared_ptr<ObjectData>> objects;
+  std::vector<ImageRecord> images;
+  int objectIndex(const std::string& name) const;  // -1 if absent
+};
+
+// Reads datasets made by canomap generate (their canomap/objects.json names the bundles).
+// Objects are matched by name across datasets; `objects` may hold them already (training and
+// validation sets share one list).
+TrainingSet loadTrainingSet(const std::vector<std::filesystem::path>& datasets, std::vector<std::shared_ptr<ObjectData>> objects = {});
+
+struct AugmentOptions {
+  int width = 320, height = 240;  // network input
+  bool augment = true;            // false: scale to fit, centred, no flip or photometric changes
+  double flip_probability = 0.5;
+  double scale_min = 0.75, scale_max = 1.3;
+  double color_jitter = 0.3, blur_probability = 0.2, noise_sigma = 0.02;
+  int dense_points = 128;
+};
+
+constexpr int kStride = 4;  // output maps are at 1/4 of the input resolution
+
+struct Sample {
+  std::vector<float> image;        // [3, H, W], normalized RGB
+  std::vector<int64_t> segmentation;  // [H/4, W/4]: 0 background, object + 1
+  std::vector<float> centre;       // [C, H/4, W/4] Gaussian peaks at box centres
+  std::vector<float> size;         // [2, H/4, W/4] box (w, h) / input size at the peak cells
+  std::vector<float> size_weight;  // [H/4, W/4] 1 at the peak cells
+  std::vector<LabelPoint> points;  // in input pixels
+  std::vector<int> point_object;
+  bool flipped = false;
+};
+
+// Decodes and augments one record; every random choice comes from `seed`.
+Sample makeSample(const ImageRecord& record, const TrainingSet& set, const AugmentOptions& options, uint64_t seed);
+
+// COCO compressed RLE -> row-major 0/1 mask.
+std::vector<uint8_t> decodeCocoRle(const std::string& counts, int width, int height);
+
+uint64_t mixSeed(uint64_t a, uint64_t b);
+
+}  // namespace canomap::trainer

@@ -1,0 +1,204 @@
+#include "model.hpp"
+
+namespace canomap::trainer {
+
+namespace nn = torch::nn;
+
+namespace {
+
+struct ConvBnReluImpl : nn::Module {
+  nn::Conv2d conv{nullptr};
+  nn::BatchNorm2d bn{nullptr};
+  ConvBnReluImpl(int in, int out, int stride = 1, int kernel = 3) {
+    conv = register_module("conv", nn::Conv2d(nn::Conv2dOptions(in, out, kernel).stride(stride).padding(kernel / 2).bias(false)));
+    bn = register_module("bn", nn::BatchNorm2d(out));
+  }
+  torch::Tensor forward(torch::Tensor x) { return torch::relu(bn->forward(conv->forward(x))); }
+};
+TORCH_MODULE(ConvBnRelu);
+ConvBnRelu convBnRelu(int in, int out, int stride = 1, int kernel = 3) { return ConvBnRelu(in, out, stride, kernel); }
+
+// Features at strides 4, 8, 16, 32.
+struct Pyramid {
+  torch::Tensor c4, c8, c16, c32;
+};
+
+// `small`: plain conv-BN-ReLU stages, sized to train at >= 10 images/s on 2 CPU cores at 320x240.
+struct SmallBackboneImpl : nn::Module {
+  nn::Sequential s4{nullptr}, s8{nullptr}, s16{nullptr}, s32{nullptr};
+  nn::Conv2d l4{nullptr}, l8{nullptr}, l16{nullptr}, l32{nullptr};
+  ConvBnRelu smooth{nullptr};
+  static constexpr int kWidth = 64;
+  SmallBackboneImpl() {
+    s4 = register_module("s4", nn::Sequential(convBnRelu(3, 24, 2), convBnRelu(24, 32, 2), convBnRelu(32, 32)));
+    s8 = register_module("s8", nn::Sequential(convBnRelu(32, 64, 2), convBnRelu(64, 64)));
+    s16 = register_module("s16", nn::Sequential(convBnRelu(64, 96, 2), convBnRelu(96, 96)));
+    s32 = register_module("s32", nn::Sequential(convBnRelu(96, 128, 2), convBnRelu(128, 128)));
+    l4 = register_module("l4", nn::Conv2d(nn::Conv2dOptions(32, kWidth, 1)));
+    l8 = register_module("l8", nn::Conv2d(nn::Conv2dOptions(64, kWidth, 1)));
+    l16 = register_module("l16", nn::Conv2d(nn::Conv2dOptions(96, kWidth, 1)));
+    l32 = register_module("l32", nn::Conv2d(nn::Conv2dOptions(128, kWidth, 1)));
+    smooth = register_module("smooth", convBnRelu(kWidth, kWidth));
+  }
+  torch::Tensor forward(torch::Tensor x) {
+    const auto c4 = s4->forward(x), c8 = s8->forward(c4), c16 = s16->forward(c8), c32 = s32->forward(c16);
+    auto up = [](const torch::Tensor& t, const torch::Tensor& like) {
+      return torch::nn::functional::interpolate(t, torch::nn::functional::InterpolateFuncOptions().size(std::vector<int64_t>{like.size(2), like.size(3)}).mode(torch::kNearest));
+    };
+    auto p = l32->forward(c32);
+    p = l16->forward(c16) + up(p, c16);
+    p = l8->forward(c8) + up(p, c8);
+    p = l4->forward(c4) + up(p, c4);
+    return smooth->forward(p);
+  }
+};
+TORCH_MODULE(SmallBackbone);
+
+// `resnet50-fpn`: torchvision's ResNet-50 layout (so converted ImageNet weights load) with an FPN
+// top-down path to stride 4, 256 channels.
+struct BottleneckImpl : nn::Module {
+  nn::Conv2d conv1{nullptr}, conv2{nullptr}, conv3{nullptr};
+  nn::BatchNorm2d bn1{nullptr}, bn2{nullptr}, bn3{nullptr};
+  nn::Sequential downsample{nullptr};
+  BottleneckImpl(int in, int width, int stride, bool down) {
+    conv1 = register_module("conv1", nn::Conv2d(nn::Conv2dOptions(in, width, 1).bias(false)));
+    bn1 = register_module("bn1", nn::BatchNorm2d(width));
+    conv2 = register_module("conv2", nn::Conv2d(nn::Conv2dOptions(width, width, 3).stride(stride).padding(1).bias(false)));
+    bn2 = register_module("bn2", nn::BatchNorm2d(width));
+    conv3 = register_module("conv3", nn::Conv2d(nn::Conv2dOptions(width, width * 4, 1).bias(false)));
+    bn3 = register_module("bn3", nn::BatchNorm2d(width * 4));
+    if (down)
+      downsample = register_module("downsample", nn::Sequential(nn::Conv2d(nn::Conv2dOptions(in, width * 4, 1).stride(stride).bias(false)), nn::BatchNorm2d(width * 4)));
+  }
+  torch::Tensor forward(torch::Tensor x) {
+    auto y = torch::relu(bn1->forward(conv1->forward(x)));
+    y = torch::relu(bn2->forward(conv2->forward(y)));
+    y = bn3->forward(conv3->forward(y));
+    return torch::relu(y + (downsample ? downsample->forward(x) : x));
+  }
+};
+TORCH_MODULE(Bottleneck);
+
+struct ResNet50FpnImpl : nn::Module {
+  nn::Conv2d conv1{nullptr};
+  nn::BatchNorm2d bn1{nullptr};
+  nn::Sequential layer1{nullptr}, layer2{nullptr}, layer3{nullptr}, layer4{nullptr};
+  nn::Conv2d l4{nullptr}, l8{nullptr}, l16{nullptr}, l32{nullptr};
+  ConvBnRelu smooth{nullptr};
+  static nn::Sequential layer(int in, int width, int blocks, int stride) {
+    nn::Sequential s;
+    s->push_back(Bottleneck(in, width, stride, true));
+    for (int i = 1; i < blocks; ++i) s->push_back(Bottleneck(width * 4, width, 1, false));
+    return s;
+  }
+  ResNet50FpnImpl() {
+    conv1 = register_module("conv1", nn::Conv2d(nn::Conv2dOptions(3, 64, 7).stride(2).padding(3).bias(false)));
+    bn1 = register_module("bn1", nn::BatchNorm2d(64));
+    layer1 = register_module("layer1", layer(64, 64, 3, 1));
+    layer2 = register_module("layer2", layer(256, 128, 4, 2));
+    layer3 = register_module("layer3", layer(512, 256, 6, 2));
+    layer4 = register_module("layer4", layer(1024, 512, 3, 2));
+    l4 = register_module("fpn_l4", nn::Conv2d(nn::Conv2dOptions(256, 256, 1)));
+    l8 = register_module("fpn_l8", nn::Conv2d(nn::Conv2dOptions(512, 256, 1)));
+    l16 = register_module("fpn_l16", nn::Conv2d(nn::Conv2dOptions(1024, 256, 1)));
+    l32 = register_module("fpn_l32", nn::Conv2d(nn::Conv2dOptions(2048, 256, 1)));
+    smooth = register_module("fpn_smooth", convBnRelu(256, 256));
+  }
+  torch::Tensor forward(torch::Tensor x) {
+    x = torch::max_pool2d(torch::relu(bn1->forward(conv1->forward(x))), 3, 2, 1);
+    const auto c4 = layer1->forward(x), c8 = layer2->forward(c4), c16 = layer3->forward(c8), c32 = layer4->forward(c16);
+    auto up = [](const torch::Tensor& t, const torch::Tensor& like) {
+      return torch::nn::functional::interpolate(t, torch::nn::functional::InterpolateFuncOptions().size(std::vector<int64_t>{like.size(2), like.size(3)}).mode(torch::kNearest));
+    };
+    auto p = l32->forward(c32);
+    p = l16->forward(c16) + up(p, c16);
+    p = l8->forward(c8) + up(p, c8);
+    p = l4->forward(c4) + up(p, c4);
+    return smooth->forward(p);
+  }
+};
+TORCH_MODULE(ResNet50Fpn);
+
+}  // namespace
+
+CseNetImpl::CseNetImpl(const ModelConfig& config) : config_(config) {
+  int width = 0;
+  if (config.arch == "small") {
+    backbone_ = register_module("backbone", SmallBackbone().ptr());
+    width = SmallBackboneImpl::kWidth;
+  } else if (config.arch == "resnet50-fpn") {
+    backbone_ = register_module("backbone", ResNet50Fpn().ptr());
+    width = 256;
+  } else {
+    throw std::invalid_argument("unknown model configuration " + config.arch + " (small, resnet50-fpn)");
+  }
+  head_ = register_module("head", nn::Sequential(convBnRelu(width, width), nn::Conv2d(nn::Conv2dOptions(width, config.outputChannels(), 1))));
+  {
+    // CenterNet's prior: centre logits start at -2.19 (p = 0.1), or the focal loss of thousands of
+    // empty cells swamps every other loss for the first hundreds of steps.
+    torch::NoGradGuard no_grad;
+    auto bias = head_[1]->as<nn::Conv2d>()->bias;
+    bias.slice(0, (config.objects + 1) + config.embedding_dim, (config.objects + 1) + config.embedding_dim + config.objects).fill_(-2.19);
+  }
+  for (int o = 0; o < config.objects; ++o) {
+    // A small random start: normalize(Phi A) then spreads the vertices over the sphere.
+    vertex_maps_.push_back(register_parameter("vertex_map" + std::to_string(o), torch::randn({config.lbo_dims.at(size_t(o)), config.embedding_dim}) * 0.1));
+  }
+}
+
+torch::Tensor CseNetImpl::forward(torch::Tensor image) {
+  torch::Tensor features;
+  if (config_.arch == "small") features = std::static_pointer_cast<SmallBackboneImpl>(backbone_)->forward(image);
+  else features = std::static_pointer_cast<ResNet50FpnImpl>(backbone_)->forward(image);
+  return head_->forward(features);
+}
+
+NetOutput CseNetImpl::split(const torch::Tensor& packed) const {
+  const int C = config_.objects, D = config_.embedding_dim;
+  auto parts = packed.split_with_sizes({C + 1, D, C, 2}, 1);
+  return {parts[0], parts[1], parts[2], parts[3]};
+}
+
+torch::Tensor CseNetImpl::vertexEmbeddings(int object, const torch::Tensor& phi) const {
+  const auto e = torch::mm(phi, vertex_maps_.at(size_t(object)));
+  return e / e.norm(2, 1, true).clamp_min(1e-6);
+}
+
+torch::Tensor softEmbeddingLoss(const torch::Tensor& e, const torch::Tensor& E, const torch::Tensor& G, double sigma_e, double sigma_g) {
+  // |e - E|^2 = 2 - 2 e.E for unit vectors.
+  const auto logits = -(2.0 - 2.0 * torch::mm(e, E.t())) / sigma_e;
+  const auto log_p = torch::log_softmax(logits, 1);
+  const auto q = torch::softmax(-G / sigma_g, 1);
+  return -(q * log_p).sum(1).mean();
+}
+
+torch::Tensor centreFocalLoss(const torch::Tensor& logits, const torch::Tensor& target) {
+  const auto p = torch::sigmoid(logits).clamp(1e-4, 1 - 1e-4);
+  const auto peak = target.ge(1.0 - 1e-6).to(torch::kFloat);
+  const auto pos = -torch::log(p) * torch::pow(1 - p, 2) * peak;
+  const auto neg = -torch::log(1 - p) * torch::pow(p, 2) * torch::pow(1 - target, 4) * (1 - peak);
+  return (pos.sum() + neg.sum()) / peak.sum().clamp_min(1.0);
+}
+
+torch::Tensor samplePoints(const torch::Tensor& map, const torch::Tensor& batch_index, const torch::Tensor& xy, int W, int H) {
+  // Input pixel centre x maps to normalized (x + 0.5) / W * 2 - 1 (align_corners = false); the
+  // stride-4 map spans the same extent, so grid_sample reads it at the point. Points come grouped
+  // by image, in batch order.
+  const auto gx = (xy.select(1, 0) + 0.5) / double(W) * 2.0 - 1.0, gy = (xy.select(1, 1) + 0.5) / double(H) * 2.0 - 1.0;
+  const auto grid = torch::stack({gx, gy}, 1);
+  const auto counts = torch::bincount(batch_index, {}, map.size(0));
+  std::vector<torch::Tensor> parts;
+  int64_t start = 0;
+  for (int64_t b = 0; b < map.size(0); ++b) {
+    const int64_t n = counts[b].item<int64_t>();
+    if (n == 0) continue;
+    const auto g = grid.slice(0, start, start + n).view({1, 1, n, 2});
+    const auto s = torch::nn::functional::grid_sample(map.slice(0, b, b + 1), g,
+                                                      torch::nn::functional::GridSampleFuncOptions().mode(torch::kBilinear).padding_mode(torch::kBorder).align_corners(false));
+    parts.push_back(s.view({map.size(1), n}).t());
+    start += n;
+  }
+  return parts.empty() ? torch::zeros({0, map.size(1)}) : torch::cat(parts, 0);
+}
+
+}  // namespace canomap::trainer

@@ -1,0 +1,59 @@
+// The CSE network (libtorch): a backbone with a top-down feature pyramid to stride 4, and heads
+// for semantic segmentation (background + one class per object), a D-dimensional pixel embedding,
+// CenterNet-style instance centres (one heatmap per object) and box sizes. Vertex embeddings are
+// normalize(Phi A) with the bundle's fixed LBO basis Phi and a trained K x D matrix A per object.
+#pragma once
+
+#include <torch/torch.h>
+
+#include <string>
+#include <vector>
+
+namespace canomap::trainer {
+
+struct ModelConfig {
+  std::string arch = "small";  // small | resnet50-fpn
+  int objects = 1;
+  int embedding_dim = 16;
+  std::vector<int> lbo_dims;   // K per object
+  int outputChannels() const { return (objects + 1) + embedding_dim + objects + 2; }
+};
+
+struct NetOutput {
+  torch::Tensor segmentation;  // [B, C + 1, h, w] logits
+  torch::Tensor embedding;     // [B, D, h, w] raw (normalize after sampling)
+  torch::Tensor centre;        // [B, C, h, w] logits
+  torch::Tensor size;          // [B, 2, h, w] box (w, h) / input size
+};
+
+class CseNetImpl : public torch::nn::Module {
+ public:
+  explicit CseNetImpl(const ModelConfig& config);
+  // All heads in one tensor [B, outputChannels(), H/4, W/4] (the exported/ONNX graph).
+  torch::Tensor forward(torch::Tensor image);
+  NetOutput split(const torch::Tensor& packed) const;
+  // Unit vertex embeddings of object o from its basis Phi [N, K].
+  torch::Tensor vertexEmbeddings(int object, const torch::Tensor& phi) const;
+  const ModelConfig& config() const { return config_; }
+  torch::nn::Module& backbone() { return *backbone_; }
+
+ private:
+  ModelConfig config_;
+  std::shared_ptr<torch::nn::Module> backbone_;
+  torch::nn::Sequential head_{nullptr};
+  std::vector<torch::Tensor> vertex_maps_;  // A per object, [K, D]
+};
+TORCH_MODULE(CseNet);
+
+// Losses (cse-facts.md): the soft embedding loss against geodesic targets,
+//   q = softmax(-G[gt, :] / sigma_g), p = log_softmax(-|e - E|^2 / sigma_e), loss = mean(-sum q p),
+// with e [P, D] and E [N, D] unit vectors and G rows [P, N] (metres).
+torch::Tensor softEmbeddingLoss(const torch::Tensor& e, const torch::Tensor& E, const torch::Tensor& geodesic_rows, double sigma_e,
+                                double sigma_g);
+// CenterNet's penalty-reduced focal loss on centre heatmaps (alpha 2, beta 4), normalized by the peaks.
+torch::Tensor centreFocalLoss(const torch::Tensor& logits, const torch::Tensor& target);
+// Bilinear samples of a [B, D, h, w] map at input-pixel points (x, y) [P, 2] of images batch_index [P]
+// (grouped by image in batch order): [P, D].
+torch::Tensor samplePoints(const torch::Tensor& map, const torch::Tensor& batch_index, const torch::Tensor& xy, int input_width, int input_height);
+
+}  // namespace canomap::trainer

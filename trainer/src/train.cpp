@@ -1,0 +1,484 @@
+#include "canomap/trainer/train.hpp"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <condition_variable>
+#include <cstdio>
+#include <cstdlib>
+#include <fstream>
+#include <map>
+#include <mutex>
+#include <numeric>
+#include <thread>
+
+#include "canomap/core/error.hpp"
+#include "canomap/core/files.hpp"
+#include "canomap/core/json_fields.hpp"
+#include "canomap/core/progress.hpp"
+#include "canomap/core/threads.hpp"
+#include "dataset.hpp"
+#include "model.hpp"
+#include "plot.hpp"
+
+namespace canomap {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+using namespace trainer;
+
+namespace {
+
+struct Batch {
+  torch::Tensor images, segmentation, centre, size, size_weight;
+  torch::Tensor point_batch, point_xy, point_vertex, point_object;
+  int64_t step = 0;
+};
+
+Batch collate(const std::vector<Sample>& samples, int W, int H, int C) {
+  const int64_t B = int64_t(samples.size()), w4 = W / kStride, h4 = H / kStride;
+  Batch b;
+  b.images = torch::empty({B, 3, H, W});
+  b.segmentation = torch::empty({B, h4, w4}, torch::kLong);
+  b.centre = torch::empty({B, C, h4, w4});
+  b.size = torch::empty({B, 2, h4, w4});
+  b.size_weight = torch::empty({B, h4, w4});
+  std::vector<int64_t> pb, pv, po;
+  std::vector<float> pxy;
+  for (int64_t i = 0; i < B; ++i) {
+    const Sample& s = samples[size_t(i)];
+    std::memcpy(b.images[i].data_ptr<float>(), s.image.data(), s.image.size() * sizeof(float));
+    std::memcpy(b.segmentation[i].data_ptr<int64_t>(), s.segmentation.data(), s.segmentation.size() * sizeof(int64_t));
+    std::memcpy(b.centre[i].data_ptr<float>(), s.centre.data(), s.centre.size() * sizeof(float));
+    std::memcpy(b.size[i].data_ptr<float>(), s.size.data(), s.size.size() * sizeof(float));
+    std::memcpy(b.size_weight[i].data_ptr<float>(), s.size_weight.data(), s.size_weight.size() * sizeof(float));
+    for (size_t k = 0; k < s.points.size(); ++k) {
+      pb.push_back(i);
+      pxy.push_back(s.points[k].x);
+      pxy.push_back(s.points[k].y);
+      pv.push_back(s.points[k].vertex);
+      po.push_back(s.point_object[k]);
+    }
+  }
+  const int64_t P = int64_t(pb.size());
+  b.point_batch = torch::from_blob(pb.data(), {P}, torch::kLong).clone();
+  b.point_xy = torch::from_blob(pxy.data(), {P, 2}, torch::kFloat).clone();
+  b.point_vertex = torch::from_blob(pv.data(), {P}, torch::kLong).clone();
+  b.point_object = torch::from_blob(po.data(), {P}, torch::kLong).clone();
+  return b;
+}
+
+// Batches for steps start, start + 1, ... made by background threads; batch k's images and
+// augmentation depend only on (seed, k), so a resumed run sees exactly the same data.
+class Loader {
+ public:
+  Loader(const TrainingSet& set, std::vector<size_t> indices, const AugmentOptions& aug, int batch, uint64_t seed, int64_t start, int threads, int prefetch)
+      : set_(set), indices_(std::move(indices)), aug_(aug), batch_(batch), seed_(seed), next_(start), wanted_(start), prefetch_(prefetch) {
+    for (int t = 0; t < std::max(1, threads); ++t) threads_.emplace_back([this] { run(); });
+  }
+  ~Loader() {
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      stop_ = true;
+    }
+    cv_.notify_all();
+    for (auto& t : threads_) t.join();
+  }
+  Batch get(int64_t step) {
+    std::unique_lock<std::mutex> lock(mutex_);
+    wanted_ = step;
+    cv_.notify_all();
+    cv_.wait(lock, [&] { return ready_.count(step) || !error_.empty(); });
+    if (!error_.empty()) throw Error(error_);
+    Batch b = std::move(ready_[step]);
+    ready_.erase(step);
+    cv_.notify_all();
+    return b;
+  }
+  // The images of step `step`: an epoch is a seeded permutation of the training images.
+  std::vector<size_t> imagesOf(int64_t step) const {
+    const int64_t per_epoch = std::max<int64_t>(1, int64_t(indices_.size()) / batch_);
+    const int64_t epoch = step / per_epoch, offset = (step % per_epoch) * batch_;
+    std::vector<size_t> perm(indices_.size());
+    std::iota(perm.begin(), perm.end(), size_t{0});
+    std::mt19937_64 rng(mixSeed(seed_, uint64_t(epoch)));
+    for (size_t i = perm.size(); i > 1; --i) std::swap(perm[i - 1], perm[size_t(rng() % i)]);
+    std::vector<size_t> out;
+    for (int k = 0; k < batch_; ++k) out.push_back(indices_[perm[size_t((offset + k) % int64_t(perm.size()))]]);
+    return out;
+  }
+
+ private:
+  void run() {
+    for (;;) {
+      int64_t step;
+      {
+        std::unique_lock<std::mutex> lock(mutex_);
+        cv_.wait(lock, [&] { return stop_ || next_ < wanted_ + prefetch_; });
+        if (stop_) return;
+        step = next_++;
+      }
+      try {
+        std::vector<Sample> samples;
+        const auto images = imagesOf(step);
+        for (size_t k = 0; k < images.size(); ++k)
+          samples.push_back(makeSample(set_.images[images[k]], set_, aug_, mixSeed(mixSeed(seed_, uint64_t(step)), k)));
+        Batch b = collate(samples, aug_.width, aug_.height, int(set_.objects.size()));
+        b.step = step;
+        std::lock_guard<std::mutex> lock(mutex_);
+        ready_[step] = std::move(b);
+      } catch (const std::exception& e) {
+        std::lock_guard<std::mutex> lock(mutex_);
+        error_ = e.what();
+      }
+      cv_.notify_all();
+    }
+  }
+  const TrainingSet& set_;
+  std::vector<size_t> indices_;
+  AugmentOptions aug_;
+  int batch_;
+  uint64_t seed_;
+  int64_t next_, wanted_;
+  int prefetch_;
+  std::map<int64_t, Batch> ready_;
+  std::string error_;
+  bool stop_ = false;
+  std::mutex mutex_;
+  std::condition_variable cv_;
+  std::vector<std::thread> threads_;
+};
+
+struct Losses {
+  torch::Tensor total, embedding, segmentation, centre, size;
+};
+
+// Geodesic rows [P, N] (metres) of the ground-truth vertices.
+torch::Tensor geodesicRows(const ObjectData& obj, const torch::Tensor& vertices) {
+  const int64_t P = vertices.size(0);
+  auto rows = torch::empty({P, obj.vertices});
+  const auto* v = vertices.data_ptr<int64_t>();
+  for (int64_t i = 0; i < P; ++i) obj.geodesicRow(int32_t(v[i]), rows[i].data_ptr<float>());
+  return rows;
+}
+
+Losses computeLosses(CseNet& net, const Batch& b, const TrainingSet& set, const std::vector<torch::Tensor>& phi, const TrainOptions& o) {
+  const auto out = net->split(net->forward(b.images));
+  Losses l;
+  l.segmentation = torch::nn::functional::cross_entropy(out.segmentation, b.segmentation);
+  l.centre = centreFocalLoss(out.centre, b.centre);
+  const auto w = b.size_weight.unsqueeze(1);
+  l.size = (torch::abs(out.size - b.size) * w).sum() / w.sum().clamp_min(1.0);
+  l.embedding = torch::zeros({});
+  if (b.point_xy.size(0) > 0) {
+    const auto e_all = samplePoints(out.embedding, b.point_batch, b.point_xy, o.input_width, o.input_height);
+    const auto e_unit = e_all / e_all.norm(2, 1, true).clamp_min(1e-6);
+    int64_t counted = 0;
+    torch::Tensor sum = torch::zeros({});
+    for (size_t obj = 0; obj < set.objects.size(); ++obj) {
+      const auto idx = (b.point_object == int64_t(obj)).nonzero().view(-1);
+      if (idx.numel() == 0) continue;
+      const auto E = net->vertexEmbeddings(int(obj), phi[obj]);
+      const auto gt = b.point_vertex.index_select(0, idx);
+      const double sigma_g = o.sigma_g_fraction * set.objects[obj]->diameter_m;
+      sum = sum + softEmbeddingLoss(e_unit.index_select(0, idx), E, geodesicRows(*set.objects[obj], gt), o.sigma_e, sigma_g) * double(idx.numel());
+      counted += idx.numel();
+    }
+    l.embedding = sum / double(std::max<int64_t>(1, counted));
+  }
+  l.total = o.weight_embedding * l.embedding + o.weight_segmentation * l.segmentation + o.weight_centre * l.centre + o.weight_size * l.size;
+  return l;
+}
+
+struct ValidationResult {
+  double mask_iou = 0, median = 0, under5 = 0, under10 = 0, gps = 0;
+  int64_t points = 0;
+};
+
+ValidationResult validate(CseNet& net, const TrainingSet& set, const std::vector<size_t>& images, const std::vector<torch::Tensor>& phi,
+                          const TrainOptions& o) {
+  torch::NoGradGuard no_grad;
+  net->eval();
+  AugmentOptions aug;
+  aug.width = o.input_width, aug.height = o.input_height, aug.augment = false, aug.dense_points = 0;
+  std::vector<torch::Tensor> E;
+  for (size_t obj = 0; obj < set.objects.size(); ++obj) E.push_back(net->vertexEmbeddings(int(obj), phi[obj]));
+  double inter = 0, uni = 0;
+  std::vector<double> errors;  // geodesic error / diameter
+  double gps = 0;
+  for (size_t start = 0; start < images.size(); start += 8) {
+    std::vector<Sample> samples;
+    for (size_t k = start; k < std::min(images.size(), start + 8); ++k) samples.push_back(makeSample(set.images[images[k]], set, aug, 0));
+    const Batch b = collate(samples, o.input_width, o.input_height, int(set.objects.size()));
+    const auto out = net->split(net->forward(b.images));
+    const auto pred_fg = out.segmentation.argmax(1).ne(0), gt_fg = b.segmentation.ne(0);
+    inter += (pred_fg & gt_fg).sum().item<double>();
+    uni += (pred_fg | gt_fg).sum().item<double>();
+    if (b.point_xy.size(0) == 0) continue;
+    const auto e = samplePoints(out.embedding, b.point_batch, b.point_xy, o.input_width, o.input_height);
+    const auto e_unit = e / e.norm(2, 1, true).clamp_min(1e-6);
+    for (size_t obj = 0; obj < set.objects.size(); ++obj) {
+      const auto idx = (b.point_object == int64_t(obj)).nonzero().view(-1);
+      if (idx.numel() == 0) continue;
+      const auto pred = torch::mm(e_unit.index_select(0, idx), E[obj].t()).argmax(1);
+      const auto gt = b.point_vertex.index_select(0, idx);
+      const double d = set.objects[obj]->diameter_m, kappa = 0.15 * d;
+      for (int64_t i = 0; i < idx.numel(); ++i) {
+        const double g = set.objects[obj]->geodesic(int32_t(pred[i].item<int64_t>()), int32_t(gt[i].item<int64_t>()));
+        errors.push_back(g / d);
+        gps += std::exp(-g * g / (2 * kappa * kappa));
+      }
+    }
+  }
+  net->train();
+  ValidationResult r;
+  r.mask_iou = uni > 0 ? inter / uni : 0;
+  r.points = int64_t(errors.size());
+  if (!errors.empty()) {
+    std::sort(errors.begin(), errors.end());
+    r.median = errors[errors.size() / 2];
+    r.under5 = double(std::lower_bound(errors.begin(), errors.end(), 0.05) - errors.begin()) / double(errors.size());
+    r.under10 = double(std::lower_bound(errors.begin(), errors.end(), 0.10) - errors.begin()) / double(errors.size());
+    r.gps = gps / double(errors.size());
+  }
+  return r;
+}
+
+json configJson(const TrainOptions& o, const TrainingSet& set) {
+  json objects = json::array();
+  for (const auto& obj : set.objects)
+    objects.push_back({{"name", obj->name}, {"bundle", obj->bundle.string()}, {"vertices", obj->vertices}, {"lbo", obj->K}, {"diameter_m", obj->diameter_m}});
+  json datasets = json::array();
+  for (const auto& d : o.datasets) datasets.push_back(fs::absolute(d).string());
+  return {{"config", o.config}, {"input", {o.input_width, o.input_height}}, {"embedding_dim", o.embedding_dim}, {"batch", o.batch},
+          {"seed", o.seed}, {"steps", o.steps}, {"lr", o.lr}, {"weight_decay", o.weight_decay}, {"warmup_steps", o.warmup_steps},
+          {"grad_clip", o.grad_clip}, {"sigma_e", o.sigma_e}, {"sigma_g_fraction", o.sigma_g_fraction},
+          {"weights", {{"embedding", o.weight_embedding}, {"segmentation", o.weight_segmentation}, {"centre", o.weight_centre}, {"size", o.weight_size}}},
+          {"dense_points", o.dense_points}, {"objects", objects}, {"datasets", datasets}};
+}
+
+double learningRate(const TrainOptions& o, int64_t step) {
+  if (step < o.warmup_steps) return o.lr * double(step + 1) / double(o.warmup_steps);
+  const double t = double(step - o.warmup_steps) / double(std::max<int64_t>(1, o.steps - o.warmup_steps));
+  return o.lr * (0.05 + 0.95 * 0.5 * (1 + std::cos(M_PI * std::min(1.0, t))));
+}
+
+void saveCheckpoint(const fs::path& run, CseNet& net, torch::optim::AdamW& opt, int64_t step) {
+  torch::serialize::OutputArchive archive;
+  net->save(archive);
+  torch::serialize::OutputArchive opt_archive;
+  opt.save(opt_archive);
+  archive.write("optimizer", opt_archive);
+  archive.write("step", torch::tensor(step));
+  const fs::path tmp = temporaryPathFor(run / "checkpoint.pt");
+  archive.save_to(tmp.string());
+  fs::rename(tmp, run / "checkpoint.pt");
+}
+
+void drawCurves(const fs::path& run) {
+  std::ifstream in(run / "metrics.csv");
+  std::string line;
+  std::getline(in, line);
+  std::vector<std::string> header;
+  {
+    std::stringstream ss(line);
+    std::string f;
+    while (std::getline(ss, f, ',')) header.push_back(f);
+  }
+  std::map<std::string, Curve> curves;
+  while (std::getline(in, line)) {
+    std::stringstream ss(line);
+    std::string f;
+    std::vector<std::string> fields;
+    while (std::getline(ss, f, ',')) fields.push_back(f);
+    if (!line.empty() && line.back() == ',') fields.push_back("");  // getline drops a trailing empty field
+    if (fields.size() != header.size()) continue;
+    const double step = std::stod(fields[0]);
+    for (size_t i = 1; i < fields.size(); ++i)
+      if (!fields[i].empty()) {
+        curves[header[i]].name = header[i];
+        curves[header[i]].x.push_back(step);
+        curves[header[i]].y.push_back(std::stod(fields[i]));
+      }
+  }
+  auto pick = [&](std::initializer_list<const char*> names) {
+    std::vector<Curve> v;
+    for (const char* n : names)
+      if (curves.count(n)) v.push_back(curves[n]);
+    return v;
+  };
+  plotCurves(run / "curves.png", {{"training losses", pick({"loss", "loss_embedding", "loss_segmentation", "loss_centre", "loss_size"})},
+                                  {"validation: geodesic error / diameter (median) and fractions under 5% and 10%", pick({"val_median_ge", "val_under_5", "val_under_10"})},
+                                  {"validation: mask IoU and GPS (kappa = 0.15 diameter)", pick({"val_mask_iou", "val_gps"})}});
+}
+
+}  // namespace
+
+TrainReport trainModel(const TrainOptions& o) {
+  if (o.datasets.empty()) throw Error("train needs at least one dataset");
+  if (o.input_width % 8 || o.input_height % 8 || o.input_width < 32 || o.input_height < 32)
+    throw Error("--input must be at least 32 and a multiple of 8 in both sides (got " + std::to_string(o.input_width) + "x" + std::to_string(o.input_height) + ")");
+  const int threads = o.threads > 0 ? o.threads : defaultThreadCount();
+  torch::set_num_threads(threads);  // libtorch defaults to one thread here
+  torch::manual_seed(o.seed);
+
+  TrainingSet set = loadTrainingSet(o.datasets);
+  std::vector<size_t> train_images, val_images;
+  TrainingSet val_set;
+  const TrainingSet* val = &set;
+  for (size_t i = 0; i < set.images.size(); ++i)
+    if (!set.images[i].instances.empty()) train_images.push_back(i);
+  if (!o.val_datasets.empty()) {
+    val_set = loadTrainingSet(o.val_datasets, set.objects);
+    if (val_set.objects.size() != set.objects.size()) throw Error("the validation data hold objects the training data do not");
+    for (size_t i = 0; i < val_set.images.size(); ++i)
+      if (!val_set.images[i].instances.empty()) val_images.push_back(i);
+    val = &val_set;
+  } else {
+    const size_t n_val = std::min(train_images.size() / 2, size_t(std::ceil(double(train_images.size()) * o.val_fraction)));
+    val_images.assign(train_images.end() - long(n_val), train_images.end());
+    train_images.resize(train_images.size() - n_val);
+  }
+  if (train_images.empty()) throw Error("no training image with an annotated instance in " + o.datasets[0].string());
+  if (val_images.size() > size_t(o.val_images)) val_images.resize(size_t(o.val_images));
+
+  fs::create_directories(o.run_dir);
+  const json config = configJson(o, set);
+  const fs::path config_file = o.run_dir / "config.json";
+  int64_t start_step = 0;
+  ModelConfig mc;
+  mc.arch = o.config;
+  mc.objects = int(set.objects.size());
+  mc.embedding_dim = o.embedding_dim;
+  for (const auto& obj : set.objects) mc.lbo_dims.push_back(obj->K);
+  CseNet net(mc);
+  if (!o.init_weights.empty()) {
+    torch::serialize::InputArchive archive;
+    archive.load_from(o.init_weights.string());
+    net->backbone().load(archive);
+  }
+  torch::optim::AdamW opt(net->parameters(), torch::optim::AdamWOptions(o.lr).weight_decay(o.weight_decay));
+  if (fs::exists(o.run_dir / "checkpoint.pt")) {
+    if (!o.resume) throw Error(o.run_dir.string() + " holds a training run: pass --resume to continue it, or choose a new folder");
+    const json before = readJsonFile(config_file);
+    if (before != config) throw InputError(config_file, "", "the run was started with other settings or data; use a new folder");
+    torch::serialize::InputArchive archive;
+    archive.load_from((o.run_dir / "checkpoint.pt").string());
+    net->load(archive);
+    torch::serialize::InputArchive opt_archive;
+    archive.read("optimizer", opt_archive);
+    opt.load(opt_archive);
+    torch::Tensor step;
+    archive.read("step", step);
+    start_step = step.item<int64_t>();
+  } else {
+    writeFileAtomic(config_file, config.dump(2) + "\n");
+    std::ofstream(o.run_dir / "metrics.csv") << "step,loss,loss_embedding,loss_segmentation,loss_centre,loss_size,lr,images_per_s,val_mask_iou,val_median_ge,val_under_5,val_under_10,val_gps\n";
+  }
+  std::vector<torch::Tensor> phi;
+  for (const auto& obj : set.objects) phi.push_back(torch::from_blob(obj->phi.data(), {obj->vertices, obj->K}, torch::kFloat).clone());
+  std::vector<torch::Tensor> val_phi = phi;
+
+  AugmentOptions aug;
+  aug.width = o.input_width, aug.height = o.input_height;
+  aug.flip_probability = o.flip_probability, aug.scale_min = o.scale_min, aug.scale_max = o.scale_max;
+  aug.color_jitter = o.color_jitter, aug.blur_probability = o.blur_probability, aug.noise_sigma = o.noise_sigma, aug.dense_points = o.dense_points;
+  Loader loader(set, train_images, aug, o.batch, o.seed, start_step, o.loader_threads, 2);
+
+  if (!o.quiet)
+    std::fprintf(stderr, "train: %zu training / %zu validation images, %zu object%s, %s model, %dx%d input, batch %d, %d threads, steps %lld..%lld\n",
+                 train_images.size(), val_images.size(), set.objects.size(), set.objects.size() == 1 ? "" : "s", o.config.c_str(), o.input_width,
+                 o.input_height, o.batch, threads, (long long)start_step, (long long)o.steps);
+  TrainReport report;
+  net->train();
+  ProgressBar bar("train", o.steps - start_step, "steps", !o.quiet);
+  const auto t0 = std::chrono::steady_clock::now();
+  double smoothed = -1, images = 0;
+  int64_t step = start_step;
+  std::ofstream metrics(o.run_dir / "metrics.csv", std::ios::app);
+  auto elapsed = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(); };
+  for (; step < o.steps; ++step) {
+    if (interruptRequested() || (o.minutes > 0 && elapsed() > 60 * o.minutes) || (o.stop_after > 0 && step - start_step >= o.stop_after)) break;
+    const Batch b = loader.get(step);
+    for (auto& group : opt.param_groups()) static_cast<torch::optim::AdamWOptions&>(group.options()).lr(learningRate(o, step));
+    opt.zero_grad();
+    const Losses l = computeLosses(net, b, set, phi, o);
+    l.total.backward();
+    torch::nn::utils::clip_grad_norm_(net->parameters(), o.grad_clip);
+    opt.step();
+    images += double(b.images.size(0));
+    const double loss = l.total.item<double>();
+    smoothed = smoothed < 0 ? loss : 0.95 * smoothed + 0.05 * loss;
+    report.final_loss = loss;
+    const double ips = images / std::max(1e-9, elapsed());
+    metrics << step + 1 << "," << loss << "," << l.embedding.item<double>() << "," << l.segmentation.item<double>() << "," << l.centre.item<double>()
+            << "," << l.size.item<double>() << "," << learningRate(o, step) << "," << ips << ",,,,,\n";
+    bar.advance();
+    const bool last = step + 1 == o.steps;
+    if (((step + 1) % o.validate_every == 0 || last) && !val_images.empty()) {
+      const ValidationResult v = validate(net, *val, val_images, val_phi, o);
+      metrics << step + 1 << ",,,,,,,," << v.mask_iou << "," << v.median << "," << v.under5 << "," << v.under10 << "," << v.gps << "\n";
+      metrics.flush();
+      report.val_mask_iou = v.mask_iou, report.val_median_geodesic_error = v.median, report.val_under_5 = v.under5, report.val_under_10 = v.under10, report.val_gps = v.gps;
+      if (!o.quiet)
+        std::fprintf(stderr, "\n  step %lld: loss %.4f, val mask IoU %.3f, geodesic error median %.3f of the diameter, %.1f%% under 5%%, %.1f%% under 10%%, GPS %.3f (%lld points)\n",
+                     (long long)(step + 1), smoothed, v.mask_iou, v.median, 100 * v.under5, 100 * v.under10, v.gps, (long long)v.points);
+      drawCurves(o.run_dir);
+    }
+    if ((step + 1) % o.checkpoint_every == 0 && !last) saveCheckpoint(o.run_dir, net, opt, step + 1);
+  }
+  bar.finish();
+  metrics.flush();
+  saveCheckpoint(o.run_dir, net, opt, step);
+  drawCurves(o.run_dir);
+  report.steps_done = step;
+  report.images_per_s = images / std::max(1e-9, elapsed());
+  if (interruptRequested()) throw Interrupted();
+  return report;
+}
+
+void exportModel(const ExportOptions& e) {
+  const fs::path config_file = e.run_dir / "config.json";
+  const json config = readJsonFile(config_file);
+  if (!fs::exists(e.run_dir / "checkpoint.pt")) throw InputError(e.run_dir / "checkpoint.pt", "", "missing: train first");
+  std::vector<std::shared_ptr<ObjectData>> objects;
+  ModelConfig mc;
+  mc.arch = config.at("config").get<std::string>();
+  mc.embedding_dim = config.at("embedding_dim").get<int>();
+  for (const json& o : config.at("objects")) {
+    objects.push_back(loadObjectData(o.at("bundle").get<std::string>()));
+    if (objects.back()->vertices != o.at("vertices").get<int64_t>())
+      throw InputError(o.at("bundle").get<std::string>(), "vertex_count", "the bundle changed since training");
+    mc.lbo_dims.push_back(objects.back()->K);
+  }
+  mc.objects = int(objects.size());
+  CseNet net(mc);
+  torch::serialize::InputArchive archive;
+  archive.load_from((e.run_dir / "checkpoint.pt").string());
+  net->load(archive);
+  net->eval();
+  torch::NoGradGuard no_grad;
+  torch::serialize::OutputArchive out;
+  net->save(out);
+  const std::string text = config.dump();
+  out.write("canomap_config", torch::from_blob(const_cast<char*>(text.data()), {int64_t(text.size())}, torch::kUInt8).clone());
+  for (size_t i = 0; i < objects.size(); ++i) {
+    const ObjectData& o = *objects[i];
+    const auto phi = torch::from_blob(const_cast<float*>(o.phi.data()), {o.vertices, o.K}, torch::kFloat);
+    out.write("object" + std::to_string(i) + "/vertex_embeddings", net->vertexEmbeddings(int(i), phi).contiguous());
+    auto verts = torch::empty({o.vertices, 3});
+    for (int64_t r = 0; r < o.vertices; ++r)
+      for (int c = 0; c < 3; ++c) verts[r][c] = float(o.canonical(r, c));
+    out.write("object" + std::to_string(i) + "/vertices", verts);
+    auto faces = torch::empty({o.faces.rows(), 3}, torch::kInt);
+    std::memcpy(faces.data_ptr<int32_t>(), o.faces.data(), size_t(o.faces.size()) * sizeof(int32_t));
+    out.write("object" + std::to_string(i) + "/faces", faces);
+    if (!o.symmetry.empty()) out.write("object" + std::to_string(i) + "/symmetry", torch::from_blob(const_cast<int32_t*>(o.symmetry.data()), {o.vertices}, torch::kInt).clone());
+  }
+  const fs::path tmp = temporaryPathFor(e.output);
+  out.save_to(tmp.string());
+  fs::rename(tmp, e.output);
+  if (!e.onnx.empty()) throw Error("--onnx is not implemented yet (the .cmap file was written)");
+}
+
+}  // namespace canomap
