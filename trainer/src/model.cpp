@@ -160,7 +160,12 @@ NetOutput CseNetImpl::split(const torch::Tensor& packed) const {
 }
 
 torch::Tensor CseNetImpl::vertexEmbeddings(int object, const torch::Tensor& phi) const {
-  const auto e = torch::mm(phi, vertex_maps_.at(size_t(object)));
+  // Phi diag(s) A with s_j = 1 / (1 + j / 8): Adam moves every entry of A by about the learning
+  // rate, whatever its gradient, so without the damping the 240 high-frequency eigenfunctions
+  // receive as much change as the smooth ones and the vertex embeddings turn into noise on the
+  // surface (training stalls at the uniform loss, log N). SGD damps them by itself; Adam needs s.
+  const auto s = 1.0 / (1.0 + torch::arange(phi.size(1), torch::kFloat) / 8.0);
+  const auto e = torch::mm(phi * s.unsqueeze(0), vertex_maps_.at(size_t(object)));
   return e / e.norm(2, 1, true).clamp_min(1e-6);
 }
 
