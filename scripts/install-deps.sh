@@ -14,11 +14,13 @@ PACKAGES=(
   libopenimageio-dev openimageio-tools libopenexr-dev
   # ray casting, rendering (headless Blender + its CC0 HDR maps)
   libembree-dev blender blender-data
+  # training (libtorch's C++ frontend; OpenCV decodes and augments images)
+  libtorch-dev libopencv-dev
   # command line
   libcli11-dev
   # tests and benchmarks
   libgtest-dev libgmock-dev libbenchmark-dev python3-numpy python3-scipy time
-  python3-open3d
+  python3-open3d python3-torch
   # real meshes used as test inputs (not written by us)
   libcgal-demo assimp-testmodels
 )
