@@ -2,6 +2,7 @@ configure_file(src/version.cpp.in ${CMAKE_CURRENT_BINARY_DIR}/version.cpp @ONLY)
 
 add_library(canomap_core
   src/camera.cpp
+  src/coco_rle.cpp
   src/error.cpp
   src/files.cpp
   src/frame_spec.cpp

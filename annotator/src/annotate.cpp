@@ -9,6 +9,7 @@
 #include <set>
 
 #include "canomap/annotator/raycast.hpp"
+#include "canomap/core/coco_rle.hpp"
 #include "canomap/core/error.hpp"
 #include "canomap/core/files.hpp"
 #include "canomap/core/image.hpp"
@@ -130,39 +131,6 @@ void writeDatasetModels(const fs::path& data_dir, const DatasetModels& models, c
                                                  {"fy", camera.fy}, {"height", camera.height}, {"width", camera.width}}
                                                 .dump(2) + "\n");
   for (const auto& [name, mesh] : models.clutter) writePly(data_dir / "canomap" / "clutter" / (name + ".ply"), mesh, true);
-}
-
-std::string cocoRle(const std::vector<uint8_t>& mask, int width, int height) {
-  // Run lengths in column-major order, starting with a (possibly empty) run of zeros.
-  std::vector<int64_t> counts;
-  uint8_t current = 0;
-  int64_t run = 0;
-  for (int x = 0; x < width; ++x)
-    for (int y = 0; y < height; ++y) {
-      const uint8_t m = mask[size_t(y) * width + x] ? 1 : 0;
-      if (m != current) {
-        counts.push_back(run);
-        run = 0;
-        current = m;
-      }
-      ++run;
-    }
-  counts.push_back(run);
-  // pycocotools' rleToString: deltas against the count two back, 5 bits per char, offset 48.
-  std::string s;
-  for (size_t i = 0; i < counts.size(); ++i) {
-    int64_t x = counts[i];
-    if (i > 2) x -= counts[i - 2];
-    bool more = true;
-    while (more) {
-      int64_t c = x & 0x1f;
-      x >>= 5;  // arithmetic shift, as in C for the negative deltas
-      more = (c & 0x10) ? x != -1 : x != 0;
-      if (more) c |= 0x20;
-      s.push_back(char(c + 48));
-    }
-  }
-  return s;
 }
 
 FrameScene buildFrameScene(const fs::path& scene_dir, const FrameSpec& spec, const DatasetModels& models, int threads) {
@@ -377,7 +345,7 @@ FrameSummary annotateFrame(const fs::path& scene_dir, const FrameSpec& spec, con
                                 {"iscrowd", 0},
                                 {"ignore", visib_fract < 0.1},
                                 {"visib_fract", visib_fract},
-                                {"segmentation", {{"size", {H, W}}, {"counts", cocoRle(binary, W, H)}}},
+                                {"segmentation", {{"size", {H, W}}, {"counts", encodeCocoRle(binary, W, H)}}},
                                 {"dp_x", dp_x},
                                 {"dp_y", dp_y},
                                 {"dp_vertex", dp_vertex},

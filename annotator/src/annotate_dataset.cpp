@@ -4,6 +4,7 @@
 #include <set>
 
 #include "canomap/annotator/annotate.hpp"
+#include "canomap/core/coco_rle.hpp"
 #include "canomap/core/error.hpp"
 #include "canomap/core/image.hpp"
 #include "canomap/core/json_fields.hpp"
@@ -40,37 +41,6 @@ std::vector<std::string> stemsIn(const fs::path& dir, const std::string& ext) {
 fs::path rgbFile(const fs::path& scene, const std::string& stem) {
   const fs::path jpg = scene / "rgb" / (stem + ".jpg");
   return fs::exists(jpg) ? jpg : scene / "rgb" / (stem + ".png");
-}
-
-// Decodes pycocotools' compressed RLE string into a row-major mask.
-std::vector<uint8_t> decodeRle(const std::string& s, int width, int height, const std::string& where) {
-  std::vector<int64_t> counts;
-  size_t p = 0;
-  while (p < s.size()) {
-    int64_t x = 0;
-    int k = 0;
-    bool more = true;
-    while (more) {
-      if (p >= s.size()) throw Error(where + ": truncated RLE string");
-      const int64_t c = int64_t(s[p]) - 48;
-      x |= (c & 0x1f) << (5 * k);
-      more = c & 0x20;
-      ++p, ++k;
-      if (!more && (c & 0x10)) x |= -1ll << (5 * k);
-    }
-    if (counts.size() > 2) x += counts[counts.size() - 2];
-    counts.push_back(x);
-  }
-  std::vector<uint8_t> mask(size_t(width) * height, 0);
-  int64_t at = 0;
-  uint8_t value = 0;
-  for (int64_t c : counts) {
-    if (c < 0 || at + c > int64_t(mask.size())) throw Error(where + ": RLE runs do not fit the image");
-    for (int64_t i = 0; i < c; ++i, ++at) mask[size_t(at % height) * width + size_t(at / height)] = value;
-    value ^= 1;
-  }
-  if (at != int64_t(mask.size())) throw Error(where + ": RLE covers " + std::to_string(at) + " of " + std::to_string(mask.size()) + " pixels");
-  return mask;
 }
 
 }  // namespace
@@ -235,7 +205,7 @@ DatasetReport checkDataset(const fs::path& data_dir, const std::string& split, b
         try {
           if (ann->at("category_id").get<int>() != obj_id) problem(scene / "scene_gt_coco.json", where + ": category_id != obj_id");
           const json& seg = ann->at("segmentation");
-          const auto m = decodeRle(seg.at("counts").get<std::string>(), W, H, (scene / "scene_gt_coco.json").string() + " " + where);
+          const auto m = decodeCocoRle(seg.at("counts").get<std::string>(), W, H);
           int64_t differ = 0;
           for (size_t i = 0; i < m.size(); ++i) differ += (m[i] != 0) != (visib.pixels[i] != 0);
           if (differ) problem(scene / "scene_gt_coco.json", where + ": RLE differs from mask_visib in " + std::to_string(differ) + " pixels");

@@ -4,6 +4,7 @@
 
 #include <cmath>
 
+#include "canomap/core/coco_rle.hpp"
 #include "canomap/core/image.hpp"
 #include "dataset.hpp"
 #include "model.hpp"
@@ -82,31 +83,11 @@ TEST(Augmentation, FlipMirrorsTheImageAndMapsVerticesThroughTheSymmetry) {
   r.width = 64, r.height = 48;
   InstanceLabel inst;
   inst.bbox[0] = 20, inst.bbox[1] = 10, inst.bbox[2] = 16, inst.bbox[3] = 12;
-  // RLE (column-major) of a 16 x 12 rectangle at (20, 10) in a 48-row image.
+  // A 16 x 12 rectangle at (20, 10).
   std::vector<uint8_t> mask(64 * 48, 0);
   for (int y = 10; y < 22; ++y)
     for (int x = 20; x < 36; ++x) mask[size_t(y) * 64 + x] = 1;
-  std::vector<int64_t> counts;
-  uint8_t cur = 0;
-  int64_t run = 0;
-  for (int x = 0; x < 64; ++x)
-    for (int y = 0; y < 48; ++y) {
-      if (mask[size_t(y) * 64 + x] != cur) counts.push_back(run), run = 0, cur ^= 1;
-      ++run;
-    }
-  counts.push_back(run);
-  std::string rle;
-  for (size_t i = 0; i < counts.size(); ++i) {
-    int64_t x = counts[i] - (i > 2 ? counts[i - 2] : 0);
-    bool more = true;
-    while (more) {
-      int64_t c = x & 0x1f;
-      x >>= 5;
-      more = (c & 0x10) ? x != -1 : x != 0;
-      if (more) c |= 0x20;
-      rle.push_back(char(c + 48));
-    }
-  }
+  const std::string rle = encodeCocoRle(mask, 64, 48);
   ASSERT_EQ(decodeCocoRle(rle, 64, 48), mask);
   inst.rle = rle;
   inst.keypoints = {{22.0f, 12.0f, 0}, {30.5f, 15.25f, 2}, {34.0f, 20.0f, 3}};

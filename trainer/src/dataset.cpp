@@ -7,6 +7,7 @@
 #include <cmath>
 #include <cstring>
 
+#include "canomap/core/coco_rle.hpp"
 #include "canomap/core/error.hpp"
 #include "canomap/core/image.hpp"
 #include "canomap/core/json_fields.hpp"
@@ -124,34 +125,6 @@ TrainingSet loadTrainingSet(const std::vector<fs::path>& datasets, std::vector<s
     }
   }
   return set;
-}
-
-std::vector<uint8_t> decodeCocoRle(const std::string& s, int width, int height) {
-  std::vector<int64_t> counts;
-  size_t p = 0;
-  while (p < s.size()) {
-    int64_t x = 0;
-    int k = 0;
-    bool more = true;
-    while (more) {
-      if (p >= s.size()) throw Error("truncated RLE");
-      const int64_t c = int64_t(s[p]) - 48;
-      x |= (c & 0x1f) << (5 * k);
-      more = c & 0x20;
-      ++p, ++k;
-      if (!more && (c & 0x10)) x |= -1ll << (5 * k);
-    }
-    if (counts.size() > 2) x += counts[counts.size() - 2];
-    counts.push_back(x);
-  }
-  std::vector<uint8_t> mask(size_t(width) * height, 0);
-  int64_t at = 0;
-  uint8_t v = 0;
-  for (int64_t c : counts) {
-    for (int64_t i = 0; i < c && at < int64_t(mask.size()); ++i, ++at) mask[size_t(at % height) * width + size_t(at / height)] = v;
-    v ^= 1;
-  }
-  return mask;
 }
 
 Sample makeSample(const ImageRecord& r, const TrainingSet& set, const AugmentOptions& o, uint64_t seed) {

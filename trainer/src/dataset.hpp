@@ -88,8 +88,6 @@ struct Sample {
 // Decodes and augments one record; every random choice comes from `seed`.
 Sample makeSample(const ImageRecord& record, const TrainingSet& set, const AugmentOptions& options, uint64_t seed);
 
-// COCO compressed RLE -> row-major 0/1 mask.
-std::vector<uint8_t> decodeCocoRle(const std::string& counts, int width, int height);
 
 uint64_t mixSeed(uint64_t a, uint64_t b);
 

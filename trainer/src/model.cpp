@@ -28,7 +28,7 @@ struct SmallBackboneImpl : nn::Module {
   nn::Sequential s4{nullptr}, s8{nullptr}, s16{nullptr}, s32{nullptr};
   nn::Conv2d l4{nullptr}, l8{nullptr}, l16{nullptr}, l32{nullptr};
   ConvBnRelu smooth{nullptr};
-  static constexpr int kWidth = 64;
+  static constexpr int kWidth = 48;
   SmallBackboneImpl() {
     s4 = register_module("s4", nn::Sequential(convBnRelu(3, 24, 2), convBnRelu(24, 32, 2), convBnRelu(32, 32)));
     s8 = register_module("s8", nn::Sequential(convBnRelu(32, 64, 2), convBnRelu(64, 64)));
@@ -132,7 +132,10 @@ CseNetImpl::CseNetImpl(const ModelConfig& config) : config_(config) {
   } else {
     throw std::invalid_argument("unknown model configuration " + config.arch + " (small, resnet50-fpn)");
   }
-  head_ = register_module("head", nn::Sequential(convBnRelu(width, width), nn::Conv2d(nn::Conv2dOptions(width, config.outputChannels(), 1))));
+  // The pyramid's last 3x3 layer is the shared head trunk for `small` (one 3x3 layer at stride 4
+  // is most of its cost); the wider resnet50-fpn gets a trunk of its own.
+  if (config.arch == "small") head_ = register_module("head", nn::Sequential(nn::Identity(), nn::Conv2d(nn::Conv2dOptions(width, config.outputChannels(), 1))));
+  else head_ = register_module("head", nn::Sequential(convBnRelu(width, width), nn::Conv2d(nn::Conv2dOptions(width, config.outputChannels(), 1))));
   {
     // CenterNet's prior: centre logits start at -2.19 (p = 0.1), or the focal loss of thousands of
     // empty cells swamps every other loss for the first hundreds of steps.

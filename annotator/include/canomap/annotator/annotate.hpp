@@ -101,7 +101,4 @@ DatasetReport annotateDataset(const std::filesystem::path& data_dir, const std::
 // ids in range, COCO fields (RLE, dp_x/dp_y in [0, 256)).
 DatasetReport checkDataset(const std::filesystem::path& data_dir, const std::string& split, bool quiet);
 
-// COCO's compressed RLE (pycocotools' string form) of a row-major binary mask.
-std::string cocoRle(const std::vector<uint8_t>& mask, int width, int height);
-
 }  // namespace canomap
