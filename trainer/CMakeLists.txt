@@ -6,7 +6,7 @@ add_library(canomap_trainer
 target_include_directories(canomap_trainer PUBLIC include PRIVATE src)
 target_link_libraries(canomap_trainer
   PUBLIC canomap_core
-  PRIVATE ${TORCH_LIBRARIES} ${OpenCV_LIBS} nlohmann_json::nlohmann_json Threads::Threads)
+  PRIVATE ${TORCH_LIBRARIES} ${OpenCV_LIBS} onnx_proto nlohmann_json::nlohmann_json Threads::Threads)
 target_include_directories(canomap_trainer SYSTEM PRIVATE ${TORCH_INCLUDE_DIRS} ${OpenCV_INCLUDE_DIRS})
 # libtorch's headers take most of the build time: compile them once.
 target_precompile_headers(canomap_trainer PRIVATE <torch/torch.h>)

@@ -16,7 +16,8 @@ TRAIN=("$CANOMAP" train data --steps 30 --batch 4 --input 160x120 --validate-eve
 "${TRAIN[@]}" -o full > full.log
 "${TRAIN[@]}" -o halves --stop-after 15 > half1.log
 "${TRAIN[@]}" -o halves --resume > half2.log
-"$CANOMAP" export full -o full.cmap > /dev/null
+"$CANOMAP" export full -o full.cmap --onnx full.onnx > /dev/null
+[ -s full.onnx ] || fail "no ONNX file"
 "$CANOMAP" export halves -o halves.cmap > /dev/null
 # The archives' zip metadata differ; every tensor must not. PyTorch (python3-torch) reads them.
 "$PYTHON" - full.cmap halves.cmap <<'PY' || fail "a resumed run differs from the uninterrupted one"

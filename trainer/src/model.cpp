@@ -210,3 +210,146 @@ torch::Tensor samplePoints(const torch::Tensor& map, const torch::Tensor& batch_
 }
 
 }  // namespace canomap::trainer
+
+// ---- ONNX export ----------------------------------------------------------------------------
+#include <onnx/onnx_pb.h>
+
+#include <fstream>
+
+namespace canomap::trainer {
+
+namespace {
+
+class OnnxGraph {
+ public:
+  OnnxGraph() {
+    model_.set_ir_version(7);
+    model_.set_producer_name("canomap");
+    auto* opset = model_.add_opset_import();
+    opset->set_domain("");
+    opset->set_version(13);
+    graph_ = model_.mutable_graph();
+    graph_->set_name("canomap_cse");
+  }
+  void input(const std::string& name, std::vector<int64_t> dims) { valueInfo(graph_->add_input(), name, dims); }
+  void output(const std::string& name, std::vector<int64_t> dims) { valueInfo(graph_->add_output(), name, dims); }
+  std::string constant(const torch::Tensor& t) {
+    const auto c = t.contiguous().to(torch::kFloat);
+    auto* init = graph_->add_initializer();
+    const std::string name = "c" + std::to_string(counter_++);
+    init->set_name(name);
+    init->set_data_type(onnx::TensorProto::FLOAT);
+    for (int64_t d : c.sizes()) init->add_dims(d);
+    init->set_raw_data(std::string(static_cast<const char*>(c.data_ptr()), size_t(c.numel()) * sizeof(float)));
+    return name;
+  }
+  std::string constantInt64(const std::vector<int64_t>& v) {
+    auto* init = graph_->add_initializer();
+    const std::string name = "c" + std::to_string(counter_++);
+    init->set_name(name);
+    init->set_data_type(onnx::TensorProto::INT64);
+    init->add_dims(int64_t(v.size()));
+    for (int64_t x : v) init->add_int64_data(x);
+    return name;
+  }
+  std::string node(const std::string& op, const std::vector<std::string>& inputs, const std::string& out_name = "") {
+    auto* n = graph_->add_node();
+    n->set_op_type(op);
+    for (const auto& i : inputs) n->add_input(i);
+    const std::string out = out_name.empty() ? "t" + std::to_string(counter_++) : out_name;
+    n->add_output(out);
+    last_ = n;
+    return out;
+  }
+  void attribute(const std::string& name, const std::vector<int64_t>& ints) {
+    auto* a = last_->add_attribute();
+    a->set_name(name);
+    a->set_type(onnx::AttributeProto::INTS);
+    for (int64_t x : ints) a->add_ints(x);
+  }
+  void attributeString(const std::string& name, const std::string& s) {
+    auto* a = last_->add_attribute();
+    a->set_name(name);
+    a->set_type(onnx::AttributeProto::STRING);
+    a->set_s(s);
+  }
+  void save(const std::string& path) {
+    std::ofstream out(path, std::ios::binary);
+    if (!model_.SerializeToOstream(&out)) throw std::runtime_error("cannot write " + path);
+  }
+
+ private:
+  static void valueInfo(onnx::ValueInfoProto* v, const std::string& name, const std::vector<int64_t>& dims) {
+    v->set_name(name);
+    auto* t = v->mutable_type()->mutable_tensor_type();
+    t->set_elem_type(onnx::TensorProto::FLOAT);
+    for (int64_t d : dims) t->mutable_shape()->add_dim()->set_dim_value(d);
+  }
+  onnx::ModelProto model_;
+  onnx::GraphProto* graph_ = nullptr;
+  onnx::NodeProto* last_ = nullptr;
+  int counter_ = 0;
+};
+
+std::string conv(OnnxGraph& g, const std::string& x, const nn::Conv2d& c, const torch::Tensor& weight, const torch::Tensor& bias) {
+  const auto& o = c->options;
+  const int64_t k = (*o.kernel_size())[0], s = (*o.stride())[0];
+  const int64_t p = k / 2;  // every convolution here pads kernel / 2
+  const std::string out = g.node("Conv", {x, g.constant(weight), g.constant(bias)});
+  g.attribute("kernel_shape", std::vector<int64_t>{k, k});
+  g.attribute("strides", std::vector<int64_t>{s, s});
+  g.attribute("pads", std::vector<int64_t>{p, p, p, p});
+  return out;
+}
+
+std::string convBnRelu(OnnxGraph& g, const std::string& x, const std::shared_ptr<nn::Module>& m) {
+  auto cbr = std::dynamic_pointer_cast<ConvBnReluImpl>(m);
+  if (!cbr) throw std::runtime_error("ONNX export: unexpected layer " + m->name());
+  const auto& bn = cbr->bn;
+  const auto scale = bn->weight / torch::sqrt(bn->running_var + bn->options.eps());
+  const auto w = cbr->conv->weight * scale.view({-1, 1, 1, 1});
+  const auto b = bn->bias - bn->running_mean * scale;
+  return g.node("Relu", {conv(g, x, cbr->conv, w, b)});
+}
+
+std::string lateral(OnnxGraph& g, const std::string& x, const nn::Conv2d& c) { return conv(g, x, c, c->weight, c->bias); }
+
+}  // namespace
+
+void writeOnnx(CseNet& net, int W, int H, const std::string& path) {
+  if (net->config().arch != "small") throw std::runtime_error("--onnx supports the small configuration (resnet50-fpn: not yet)");
+  torch::NoGradGuard no_grad;
+  auto bb = std::dynamic_pointer_cast<SmallBackboneImpl>(net->backbone().shared_from_this());
+  OnnxGraph g;
+  g.input("image", {1, 3, H, W});
+  auto half = [](int64_t x) { return (x + 1) / 2; };  // a 3x3 stride-2 convolution with padding 1
+  const int64_t h4 = half(half(H)), w4 = half(half(W)), h8 = half(h4), w8 = half(w4), h16 = half(h8), w16 = half(w8);
+  auto stage = [&](const std::string& x, const nn::Sequential& s) {
+    std::string y = x;
+    for (size_t i = 0; i < s->size(); ++i) y = convBnRelu(g, y, s->ptr(i));
+    return y;
+  };
+  const std::string c4 = stage("image", bb->s4), c8 = stage(c4, bb->s8), c16 = stage(c8, bb->s16), c32 = stage(c16, bb->s32);
+  const int64_t width = SmallBackboneImpl::kWidth;
+  auto up = [&](const std::string& x, int64_t h, int64_t w) {
+    const std::string out = g.node("Resize", {x, "", "", g.constantInt64({1, width, h, w})});
+    g.attributeString("mode", "nearest");
+    g.attributeString("coordinate_transformation_mode", "asymmetric");
+    g.attributeString("nearest_mode", "floor");
+    return out;
+  };
+  std::string p = lateral(g, c32, bb->l32);
+  p = g.node("Add", {lateral(g, c16, bb->l16), up(p, h16, w16)});
+  p = g.node("Add", {lateral(g, c8, bb->l8), up(p, h8, w8)});
+  p = g.node("Add", {lateral(g, c4, bb->l4), up(p, h4, w4)});
+  p = convBnRelu(g, p, bb->smooth.ptr());
+  auto head = net->head();
+  auto last = head[1]->as<nn::Conv2d>();
+  const std::string out = g.node("Conv", {p, g.constant(last->weight), g.constant(last->bias)}, "maps");
+  g.attribute("kernel_shape", std::vector<int64_t>{1, 1});
+  g.output("maps", {1, net->config().outputChannels(), h4, w4});
+  g.save(path);
+  (void)out;
+}
+
+}  // namespace canomap::trainer

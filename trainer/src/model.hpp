@@ -36,6 +36,7 @@ class CseNetImpl : public torch::nn::Module {
   torch::Tensor vertexEmbeddings(int object, const torch::Tensor& phi) const;
   const ModelConfig& config() const { return config_; }
   torch::nn::Module& backbone() { return *backbone_; }
+  torch::nn::Sequential& head() { return head_; }
 
  private:
   ModelConfig config_;
@@ -56,4 +57,11 @@ torch::Tensor centreFocalLoss(const torch::Tensor& logits, const torch::Tensor& 
 // (grouped by image in batch order): [P, D].
 torch::Tensor samplePoints(const torch::Tensor& map, const torch::Tensor& batch_index, const torch::Tensor& xy, int input_width, int input_height);
 
+}  // namespace canomap::trainer
+
+namespace canomap::trainer {
+// Writes the network (`small` configuration, in eval mode, batch 1, input W x H) as an ONNX graph:
+// batch norms folded into the convolutions, nearest Resize to the pyramid's exact sizes. One
+// output "maps" [1, outputChannels, H/4, W/4], the same tensor as CseNetImpl::forward.
+void writeOnnx(CseNet& net, int width, int height, const std::string& path);
 }  // namespace canomap::trainer

@@ -478,7 +478,12 @@ void exportModel(const ExportOptions& e) {
   const fs::path tmp = temporaryPathFor(e.output);
   out.save_to(tmp.string());
   fs::rename(tmp, e.output);
-  if (!e.onnx.empty()) throw Error("--onnx is not implemented yet (the .cmap file was written)");
+  if (!e.onnx.empty()) {
+    const auto input = config.at("input");
+    const fs::path tmp_onnx = temporaryPathFor(e.onnx);
+    writeOnnx(net, input[0].get<int>(), input[1].get<int>(), tmp_onnx.string());
+    fs::rename(tmp_onnx, e.onnx);
+  }
 }
 
 }  // namespace canomap
