@@ -37,6 +37,7 @@ bench: build
 	@bash bench/run_prepare_bench.sh $(BUILD)
 	@bash bench/run_raycast_bench.sh $(BUILD)
 	@bash bench/run_generate_bench.sh $(BUILD)
+	@bash bench/run_train_bench.sh $(BUILD)
 
 clean:
 	rm -rf $(BUILD) $(BUILD_ASAN)

@@ -15,7 +15,7 @@ PACKAGES=(
   # ray casting, rendering (headless Blender + its CC0 HDR maps)
   libembree-dev blender blender-data
   # training (libtorch's C++ frontend; OpenCV decodes and augments images)
-  libtorch-dev libopencv-dev libonnx-dev
+  libtorch-dev libopencv-dev libonnx-dev libprotobuf-dev
   # command line
   libcli11-dev
   # tests and benchmarks
