@@ -215,7 +215,8 @@ int main(int argc, char** argv) {
         tr.input_width = w, tr.input_height = h;
       }
       const canomap::TrainReport r = canomap::trainModel(tr);
-      std::printf("trained %lld steps into %s: %.1f images/s, final loss %.4f", (long long)r.steps_done, tr.run_dir.c_str(), r.images_per_s, r.final_loss);
+      std::printf("trained %lld steps into %s: %.1f images/s (%.1f s waiting for data), final loss %.4f", (long long)r.steps_done, tr.run_dir.c_str(),
+                  r.images_per_s, r.data_wait_s, r.final_loss);
       if (r.val_median_geodesic_error >= 0)
         std::printf("; validation: geodesic error median %.3f of the diameter, %.1f%% under 5%%, %.1f%% under 10%%, GPS %.3f, mask IoU %.3f",
                     r.val_median_geodesic_error, 100 * r.val_under_5, 100 * r.val_under_10, r.val_gps, r.val_mask_iou);

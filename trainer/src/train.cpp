@@ -399,7 +399,9 @@ TrainReport trainModel(const TrainOptions& o) {
   auto elapsed = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(); };
   for (; step < o.steps; ++step) {
     if (interruptRequested() || (o.minutes > 0 && elapsed() > 60 * o.minutes) || (o.stop_after > 0 && step - start_step >= o.stop_after)) break;
+    const auto t_wait = std::chrono::steady_clock::now();
     const Batch b = loader.get(step);
+    report.data_wait_s += std::chrono::duration<double>(std::chrono::steady_clock::now() - t_wait).count();
     for (auto& group : opt.param_groups()) static_cast<torch::optim::AdamWOptions&>(group.options()).lr(learningRate(o, step));
     opt.zero_grad();
     const Losses l = computeLosses(net, b, set, phi, o);
