@@ -165,12 +165,8 @@ FrameScene buildFrameScene(const fs::path& scene_dir, const FrameSpec& spec, con
       frame.instance_value.push_back(kInstanceClutter);
     }
   }
-  Vertices table(4, 3);
-  const double hx = 0.5 * spec.table_size.x(), hy = 0.5 * spec.table_size.y();
-  table << -hx, -hy, 0, hx, -hy, 0, hx, hy, 0, -hx, hy, 0;
-  Faces tf(2, 3);
-  tf << 0, 1, 2, 0, 2, 3;
-  caster.addMesh(table, tf, Pose::Identity(), kGroupOther);
+  const TriangleMesh table = tableMesh(spec);
+  caster.addMesh(table.vertices, table.faces, Pose::Identity(), kGroupOther);
   frame.instance_value.push_back(kInstanceTable);
   caster.commit();
   return frame;
@@ -208,28 +204,9 @@ FrameSummary annotateFrame(const fs::path& scene_dir, const FrameSpec& spec, con
     const Pose T_cam_obj = T_cam_world * t.T_world_obj;
     gt.push_back({{"obj_id", t.object->obj_id}, {"cam_R_m2c", rowMajor(T_cam_obj.linear())},
                   {"cam_t_m2c", {1000 * T_cam_obj.translation().x(), 1000 * T_cam_obj.translation().y(), 1000 * T_cam_obj.translation().z()}}});
-    // The silhouette alone, in a window around its projection that may leave the image.
-    double u0 = 1e18, v0 = 1e18, u1 = -1e18, v1 = -1e18;
-    bool in_front = true;
-    for (Eigen::Index i = 0; i < t.vertices.rows(); ++i) {
-      const Eigen::Vector3d p = T_cam_obj * Eigen::Vector3d(t.vertices.row(i).transpose());
-      if (p.z() <= 1e-4) {
-        in_front = false;
-        break;
-      }
-      const Eigen::Vector2d uv = cam.project(p);
-      u0 = std::min(u0, uv.x()), v0 = std::min(v0, uv.y()), u1 = std::max(u1, uv.x()), v1 = std::max(v1, uv.y());
-    }
-    const int limit = 8 * std::max(W, H);  // a silhouette wider than this is clipped (camera inside the object)
-    PixelRect rect = PixelRect::image(cam);
-    if (in_front) {
-      rect.x = std::max(-limit, int(std::floor(u0)) - 1);
-      rect.y = std::max(-limit, int(std::floor(v0)) - 1);
-      rect.width = std::max(0, std::min(W + limit, int(std::ceil(u1)) + 2) - rect.x);
-      rect.height = std::max(0, std::min(H + limit, int(std::ceil(v1)) + 2) - rect.y);
-    } else {
-      rect = {-limit, -limit, W + 2 * limit, H + 2 * limit};
-    }
+    // The silhouette alone, in a window around its projection that may leave the image (a
+    // silhouette wider than 8 images is clipped: the camera is at or inside the object).
+    const PixelRect rect = silhouetteWindow(cam, t.vertices, T_cam_obj, 8 * std::max(W, H)).rect;
     const PixelHits alone = caster.cast(cam, spec.T_world_cam, rect, targetGroup(t.gt_id));
     summary.rays += int64_t(rect.width) * rect.height;
 

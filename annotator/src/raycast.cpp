@@ -71,6 +71,26 @@ void forEachTile(const Pose& T_world_cam, const CameraIntrinsics& cam, const Pix
 
 }  // namespace
 
+SilhouetteWindow silhouetteWindow(const CameraIntrinsics& cam, const Vertices& vertices, const Pose& T_cam_vertices, int limit) {
+  SilhouetteWindow w;
+  w.rect = {-limit, -limit, cam.width + 2 * limit, cam.height + 2 * limit};
+  double u0 = 1e18, v0 = 1e18, u1 = -1e18, v1 = -1e18;
+  for (Eigen::Index i = 0; i < vertices.rows(); ++i) {
+    const Eigen::Vector3d p = T_cam_vertices * Eigen::Vector3d(vertices.row(i).transpose());
+    if (p.z() <= 1e-4) {
+      w.behind = true;
+      return w;
+    }
+    const Eigen::Vector2d uv = cam.project(p);
+    u0 = std::min(u0, uv.x()), v0 = std::min(v0, uv.y()), u1 = std::max(u1, uv.x()), v1 = std::max(v1, uv.y());
+  }
+  w.rect.x = std::max(-limit, int(std::floor(u0)) - 1);
+  w.rect.y = std::max(-limit, int(std::floor(v0)) - 1);
+  w.rect.width = std::max(0, std::min(cam.width + limit, int(std::ceil(u1)) + 2) - w.rect.x);
+  w.rect.height = std::max(0, std::min(cam.height + limit, int(std::ceil(v1)) + 2) - w.rect.y);
+  return w;
+}
+
 RayCaster::RayCaster(int threads) : impl_(std::make_unique<Impl>()) {
   const int n = threads > 0 ? threads : defaultThreadCount();
   const std::string config = "threads=" + std::to_string(n);

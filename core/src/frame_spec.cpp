@@ -14,6 +14,16 @@ int FrameSpec::targetCount() const {
   return n;
 }
 
+TriangleMesh tableMesh(const FrameSpec& spec) {
+  TriangleMesh m;
+  const double hx = 0.5 * spec.table_size.x(), hy = 0.5 * spec.table_size.y();
+  m.vertices.resize(4, 3);
+  m.vertices << -hx, -hy, 0, hx, -hy, 0, hx, hy, 0, -hx, hy, 0;
+  m.faces.resize(2, 3);
+  m.faces << 0, 1, 2, 0, 2, 3;
+  return m;
+}
+
 std::vector<double> poseToRowMajor(const Pose& T) {
   std::vector<double> m(16);
   for (int r = 0; r < 4; ++r)

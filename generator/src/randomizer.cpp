@@ -287,41 +287,19 @@ std::vector<double> Randomizer::visibleFractions(const FrameSpec& spec) const {
       ++target_index;
     }
   }
-  Vertices table(4, 3);
-  const double hx = 0.5 * spec.table_size.x(), hy = 0.5 * spec.table_size.y();
-  table << -hx, -hy, 0, hx, -hy, 0, hx, hy, 0, -hx, hy, 0;
-  Faces table_faces(2, 3);
-  table_faces << 0, 1, 2, 0, 2, 3;
-  caster.addMesh(table, table_faces, Pose::Identity(), 0x80000000u);
+  const TriangleMesh table = tableMesh(spec);
+  caster.addMesh(table.vertices, table.faces, Pose::Identity(), 0x80000000u);
   caster.commit();
 
   const PixelHits all = caster.cast(small, spec.T_world_cam, PixelRect::image(small));
   const Pose T_cam_world = spec.T_world_cam.inverse();
   std::vector<double> fractions;
   for (size_t t = 0; t < target_mesh.size(); ++t) {
-    // The silhouette's window, reaching beyond the image (a target half out of view is half visible).
-    double u0 = 1e9, v0 = 1e9, u1 = -1e9, v1 = -1e9;
-    bool behind = false;
-    for (Eigen::Index i = 0; i < target_world[t].rows(); ++i) {
-      const Eigen::Vector3d p = T_cam_world * Eigen::Vector3d(target_world[t].row(i).transpose());
-      if (p.z() <= 1e-3) {
-        behind = true;
-        break;
-      }
-      const Eigen::Vector2d uv = small.project(p);
-      u0 = std::min(u0, uv.x()), v0 = std::min(v0, uv.y()), u1 = std::max(u1, uv.x()), v1 = std::max(v1, uv.y());
-    }
-    if (behind) {
-      fractions.push_back(0.0);
-      continue;
-    }
-    const int limit = 4 * std::max(small.width, small.height);
-    PixelRect rect;
-    rect.x = std::max(-limit, int(std::floor(u0)) - 1);
-    rect.y = std::max(-limit, int(std::floor(v0)) - 1);
-    rect.width = std::min(limit + small.width, int(std::ceil(u1)) + 2) - rect.x;
-    rect.height = std::min(limit + small.height, int(std::ceil(v1)) + 2) - rect.y;
-    if (rect.width <= 0 || rect.height <= 0) {
+    // The silhouette's window, reaching beyond the image (a target half out of view is half
+    // visible); a target reaching behind the camera counts as not visible.
+    const SilhouetteWindow window = silhouetteWindow(small, target_world[t], T_cam_world, 4 * std::max(small.width, small.height));
+    const PixelRect& rect = window.rect;
+    if (window.behind || rect.width <= 0 || rect.height <= 0) {
       fractions.push_back(0.0);
       continue;
     }

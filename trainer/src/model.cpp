@@ -18,10 +18,11 @@ struct ConvBnReluImpl : nn::Module {
 TORCH_MODULE(ConvBnRelu);
 ConvBnRelu convBnRelu(int in, int out, int stride = 1, int kernel = 3) { return ConvBnRelu(in, out, stride, kernel); }
 
-// Features at strides 4, 8, 16, 32.
-struct Pyramid {
-  torch::Tensor c4, c8, c16, c32;
-};
+// Nearest-neighbour upsampling of t to the spatial size of `like` (the pyramid's top-down step).
+torch::Tensor up(const torch::Tensor& t, const torch::Tensor& like) {
+  return torch::nn::functional::interpolate(
+      t, torch::nn::functional::InterpolateFuncOptions().size(std::vector<int64_t>{like.size(2), like.size(3)}).mode(torch::kNearest));
+}
 
 // `small`: plain conv-BN-ReLU stages, sized to train at >= 10 images/s on 2 CPU cores at 320x240.
 struct SmallBackboneImpl : nn::Module {
@@ -42,9 +43,6 @@ struct SmallBackboneImpl : nn::Module {
   }
   torch::Tensor forward(torch::Tensor x) {
     const auto c4 = s4->forward(x), c8 = s8->forward(c4), c16 = s16->forward(c8), c32 = s32->forward(c16);
-    auto up = [](const torch::Tensor& t, const torch::Tensor& like) {
-      return torch::nn::functional::interpolate(t, torch::nn::functional::InterpolateFuncOptions().size(std::vector<int64_t>{like.size(2), like.size(3)}).mode(torch::kNearest));
-    };
     auto p = l32->forward(c32);
     p = l16->forward(c16) + up(p, c16);
     p = l8->forward(c8) + up(p, c8);
@@ -107,9 +105,6 @@ struct ResNet50FpnImpl : nn::Module {
   torch::Tensor forward(torch::Tensor x) {
     x = torch::max_pool2d(torch::relu(bn1->forward(conv1->forward(x))), 3, 2, 1);
     const auto c4 = layer1->forward(x), c8 = layer2->forward(c4), c16 = layer3->forward(c8), c32 = layer4->forward(c16);
-    auto up = [](const torch::Tensor& t, const torch::Tensor& like) {
-      return torch::nn::functional::interpolate(t, torch::nn::functional::InterpolateFuncOptions().size(std::vector<int64_t>{like.size(2), like.size(3)}).mode(torch::kNearest));
-    };
     auto p = l32->forward(c32);
     p = l16->forward(c16) + up(p, c16);
     p = l8->forward(c8) + up(p, c8);

@@ -17,6 +17,15 @@ struct PixelRect {
   static PixelRect image(const CameraIntrinsics& k) { return {0, 0, k.width, k.height}; }
 };
 
+// The window covering the projection of `vertices` placed by T_cam_vertices, with a pixel of
+// margin, reaching at most `limit` pixels beyond the image. `behind` is set (and the window is the
+// whole limit) when a vertex lies behind the camera.
+struct SilhouetteWindow {
+  PixelRect rect;
+  bool behind = false;
+};
+SilhouetteWindow silhouetteWindow(const CameraIntrinsics& camera, const Vertices& vertices, const Pose& T_cam_vertices, int limit);
+
 struct PixelHits {
   PixelRect rect;
   std::vector<int32_t> mesh;      // index returned by RayCaster::addMesh, -1 where nothing is hit

@@ -12,6 +12,7 @@
 #include <nlohmann/json.hpp>
 
 #include "canomap/core/camera.hpp"
+#include "canomap/core/mesh.hpp"
 
 namespace canomap {
 
@@ -74,6 +75,10 @@ struct FrameSpec {
 
   int targetCount() const;
 };
+
+// The table top of a frame: the rectangle z = 0 of table_size centred at the origin, as two
+// triangles (0, 1, 2), (0, 2, 3) -- the same two Blender renders (scenes/blender/worker.py).
+TriangleMesh tableMesh(const FrameSpec& spec);
 
 nlohmann::json toJson(const FrameSpec& spec);
 // Throws InputError naming `file` and the field when `j` is not a valid spec.
