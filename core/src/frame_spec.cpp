@@ -8,6 +8,11 @@ namespace canomap {
 
 using nlohmann::json;
 
+const std::vector<std::string>& materialPatterns() {
+  static const std::vector<std::string> patterns{"plain", "noise", "checker", "wave", "voronoi", "brick"};
+  return patterns;
+}
+
 int FrameSpec::targetCount() const {
   int n = 0;
   for (const auto& i : instances) n += i.target;
@@ -52,7 +57,7 @@ json toJson(const MaterialSpec& m) {
 }
 MaterialSpec materialFrom(JsonFields f) {
   MaterialSpec m;
-  m.pattern = f.string("pattern", "plain", {"plain", "noise", "checker", "wave", "voronoi", "brick"});
+  m.pattern = f.string("pattern", "plain", materialPatterns());
   m.color_a = vec3(f, "color_a");
   m.color_b = vec3(f, "color_b");
   m.pattern_scale = f.number("pattern_scale", 10.0, 0.0);

@@ -40,7 +40,7 @@ double seconds(std::chrono::steady_clock::time_point since) {
 }
 
 std::string clutterName(const std::string& entry) {
-  if (entry == "box" || entry == "cylinder" || entry == "sphere" || entry == "cone" || entry == "torus") return entry;
+  if (generator::isPrimitive(entry)) return entry;
   std::string stem = fs::path(entry).stem().string();
   for (char& c : stem)
     if (!std::isalnum(static_cast<unsigned char>(c))) c = '_';

@@ -82,6 +82,10 @@ void normalizeToUnitDiameter(TriangleMesh& m) {
 
 }  // namespace
 
+bool isPrimitive(const std::string& name) {
+  return name == "box" || name == "cylinder" || name == "sphere" || name == "cone" || name == "torus";
+}
+
 TriangleMesh primitiveMesh(const std::string& name) {
   TriangleMesh m;
   if (name == "box") {

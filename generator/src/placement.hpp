@@ -9,6 +9,8 @@
 
 namespace canomap::generator {
 
+// Clutter primitives by name: box, cylinder, sphere, cone, torus.
+bool isPrimitive(const std::string& name);
 // A closed primitive mesh with unit diameter, centred at the origin: box, cylinder, sphere, cone, torus.
 TriangleMesh primitiveMesh(const std::string& name);
 

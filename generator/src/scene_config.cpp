@@ -1,11 +1,14 @@
 #include "canomap/generator/scene_config.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdlib>
 #include <map>
 
 #include "canomap/core/error.hpp"
+#include "canomap/core/frame_spec.hpp"
 #include "canomap/core/json_fields.hpp"
+#include "placement.hpp"
 
 #ifndef CANOMAP_SOURCE_SCENES_DIR
 #define CANOMAP_SOURCE_SCENES_DIR "scenes"
@@ -113,7 +116,7 @@ SceneConfig loadSceneConfig(const std::string& name_or_path, const fs::path& sce
     s.table_depth = size[1];
     s.table_patterns = t.strings("patterns", s.table_patterns);
     for (const auto& p : s.table_patterns)
-      if (p != "plain" && p != "noise" && p != "checker" && p != "wave" && p != "voronoi" && p != "brick")
+      if (std::find(materialPatterns().begin(), materialPatterns().end(), p) == materialPatterns().end())
         t.fail("patterns", "unknown pattern " + p + " (plain, noise, checker, wave, voronoi, brick)");
     if (s.table_patterns.empty()) t.fail("patterns", "needs at least one pattern");
     t.finish();
@@ -161,7 +164,7 @@ SceneConfig loadSceneConfig(const std::string& name_or_path, const fs::path& sce
     s.clutter_count = c.range("count", s.clutter_count, 0, 64);
     s.clutter_meshes = c.strings("meshes", s.clutter_meshes);
     for (auto& m : s.clutter_meshes) {
-      if (m == "box" || m == "cylinder" || m == "sphere" || m == "cone" || m == "torus") continue;
+      if (generator::isPrimitive(m)) continue;
       const fs::path p = resolve(m, base);
       if (!fs::exists(p)) c.fail("meshes", p.string() + " does not exist (primitives: box, cylinder, sphere, cone, torus)");
       m = p.string();

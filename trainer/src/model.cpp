@@ -25,6 +25,17 @@ torch::Tensor up(const torch::Tensor& t, const torch::Tensor& like) {
 }
 
 // `small`: plain conv-BN-ReLU stages, sized to train at >= 10 images/s on 2 CPU cores at 320x240.
+// The feature pyramid's top-down path: laterals from strides 32 -> 4, each added to the coarser
+// level upsampled, then one 3x3 layer at stride 4.
+torch::Tensor topDown(const torch::Tensor& c4, const torch::Tensor& c8, const torch::Tensor& c16, const torch::Tensor& c32, nn::Conv2d& l4,
+                      nn::Conv2d& l8, nn::Conv2d& l16, nn::Conv2d& l32, ConvBnRelu& smooth) {
+  auto p = l32->forward(c32);
+  p = l16->forward(c16) + up(p, c16);
+  p = l8->forward(c8) + up(p, c8);
+  p = l4->forward(c4) + up(p, c4);
+  return smooth->forward(p);
+}
+
 struct SmallBackboneImpl : nn::Module {
   nn::Sequential s4{nullptr}, s8{nullptr}, s16{nullptr}, s32{nullptr};
   nn::Conv2d l4{nullptr}, l8{nullptr}, l16{nullptr}, l32{nullptr};
@@ -43,11 +54,7 @@ struct SmallBackboneImpl : nn::Module {
   }
   torch::Tensor forward(torch::Tensor x) {
     const auto c4 = s4->forward(x), c8 = s8->forward(c4), c16 = s16->forward(c8), c32 = s32->forward(c16);
-    auto p = l32->forward(c32);
-    p = l16->forward(c16) + up(p, c16);
-    p = l8->forward(c8) + up(p, c8);
-    p = l4->forward(c4) + up(p, c4);
-    return smooth->forward(p);
+    return topDown(c4, c8, c16, c32, l4, l8, l16, l32, smooth);
   }
 };
 TORCH_MODULE(SmallBackbone);
@@ -105,11 +112,7 @@ struct ResNet50FpnImpl : nn::Module {
   torch::Tensor forward(torch::Tensor x) {
     x = torch::max_pool2d(torch::relu(bn1->forward(conv1->forward(x))), 3, 2, 1);
     const auto c4 = layer1->forward(x), c8 = layer2->forward(c4), c16 = layer3->forward(c8), c32 = layer4->forward(c16);
-    auto p = l32->forward(c32);
-    p = l16->forward(c16) + up(p, c16);
-    p = l8->forward(c8) + up(p, c8);
-    p = l4->forward(c4) + up(p, c4);
-    return smooth->forward(p);
+    return topDown(c4, c8, c16, c32, l4, l8, l16, l32, smooth);
   }
 };
 TORCH_MODULE(ResNet50Fpn);

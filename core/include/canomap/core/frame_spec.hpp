@@ -16,6 +16,9 @@
 
 namespace canomap {
 
+// The procedural patterns scenes/blender/worker.py can build.
+const std::vector<std::string>& materialPatterns();  // plain, noise, checker, wave, voronoi, brick
+
 // A procedural material (the table's and the clutter's): Blender builds it from these numbers.
 struct MaterialSpec {
   std::string pattern = "plain";  // plain, noise, checker, wave, voronoi, brick

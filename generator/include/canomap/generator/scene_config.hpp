@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "canomap/core/camera.hpp"
+#include "canomap/core/frame_spec.hpp"
 
 namespace canomap {
 
@@ -35,7 +36,7 @@ struct SceneConfig {
 
   // Table: a rectangle at z = 0 with a procedural material drawn from `table_patterns`.
   double table_width = 1.2, table_depth = 0.8;
-  std::vector<std::string> table_patterns{"plain", "noise", "checker", "wave", "voronoi", "brick"};
+  std::vector<std::string> table_patterns = materialPatterns();
 
   // World light: one of these HDR maps (default: the CC0 maps blender-data installs), rotated.
   std::vector<std::filesystem::path> environment_maps;
