@@ -8,6 +8,8 @@
 #include <unistd.h>
 
 #include <chrono>
+#include <cerrno>
+#include <cstdlib>
 #include <cstring>
 #include <regex>
 #include <vector>
@@ -102,13 +104,26 @@ void BlenderWorker::start() {
   std::vector<char*> argv;
   for (auto& a : args) argv.push_back(a.data());
   argv.push_back(nullptr);
+  // Blender and the script put their temporary files (Blender's blender_XXXX session folder,
+  // the compositor's passes) under TMPDIR; a private one per worker is removed when the worker
+  // ends, also after SIGKILL, which skips Blender's own clean-up.
+  const char* tmp_base = std::getenv("TMPDIR");
+  std::string tmp_template = (fs::path(tmp_base && *tmp_base ? tmp_base : "/tmp") / "canomap-worker-XXXXXX").string();
+  if (!::mkdtemp(tmp_template.data())) {
+    ::close(to[0]), ::close(to[1]), ::close(from[0]), ::close(from[1]);
+    posix_spawn_file_actions_destroy(&actions);
+    throw Error("cannot create a temporary folder " + tmp_template + ": " + std::strerror(errno));
+  }
+  temp_dir_ = tmp_template;
   // Blender runs its own Python: a user's PYTHONHOME/PYTHONPATH (pyenv, conda) would break it.
   std::vector<std::string> env_strings;
   for (char** e = environ; *e; ++e) {
     const std::string entry = *e;
     if (entry.rfind("PYTHONHOME=", 0) == 0 || entry.rfind("PYTHONPATH=", 0) == 0 || entry.rfind("PYTHONSTARTUP=", 0) == 0) continue;
+    if (entry.rfind("TMPDIR=", 0) == 0) continue;
     env_strings.push_back(entry);
   }
+  env_strings.push_back("TMPDIR=" + temp_dir_.string());
   std::vector<char*> envp;
   for (auto& e : env_strings) envp.push_back(e.data());
   envp.push_back(nullptr);
@@ -120,6 +135,7 @@ void BlenderWorker::start() {
     ::close(to[1]);
     ::close(from[0]);
     pid_ = -1;
+    removeTempDir();
     throw Error("cannot start " + exe + ": " + std::strerror(rc));
   }
   to_worker_ = to[1];
@@ -139,6 +155,14 @@ void BlenderWorker::kill() {
   if (to_worker_ >= 0) ::close(to_worker_);
   if (from_worker_ >= 0) ::close(from_worker_);
   to_worker_ = from_worker_ = -1;
+  removeTempDir();
+}
+
+void BlenderWorker::removeTempDir() {
+  if (temp_dir_.empty()) return;
+  std::error_code ec;  // best effort: a leftover temporary folder must not fail a render
+  fs::remove_all(temp_dir_, ec);
+  temp_dir_.clear();
 }
 
 void BlenderWorker::stop() {

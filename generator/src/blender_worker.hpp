@@ -42,7 +42,9 @@ class BlenderWorker {
  private:
   void kill();
   std::string readLine(double timeout_s);
+  void removeTempDir();
   std::filesystem::path blender_, script_, log_file_;
+  std::filesystem::path temp_dir_;  // TMPDIR of the running worker
   pid_t pid_ = -1;
   int to_worker_ = -1, from_worker_ = -1;
   std::string buffer_;

@@ -172,7 +172,7 @@ class Worker:
         self.frame_objects = []
         self.frame_meshes = []
         self.clutter_materials = []
-        self.tmp = tempfile.mkdtemp(prefix="canomap-worker-")
+        self.tmp = tempfile.mkdtemp(prefix="passes-")  # under the TMPDIR the driver made for this worker
         self._setup_render()
         self._setup_world()
         self._setup_camera()

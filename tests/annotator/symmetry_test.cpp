@@ -38,7 +38,12 @@ TEST(Symmetry, IsAnInvolutionEvenWithoutExactSymmetry) {
   for (Eigen::Index i = 0; i < m.vertexCount(); ++i) ASSERT_EQ(sym.mirror[sym.mirror[i]], i);
   EXPECT_GT(sym.residual_over_diameter, 0);
   EXPECT_LT(sym.residual_over_diameter, 0.05);
-  EXPECT_LT(sym.fixed_fraction, 0.2);
+  // Leftovers of the first greedy round are paired in later rounds, not mapped to themselves:
+  // only vertices near the plane are fixed (the edge length here is about 0.15), and the
+  // involution costs little over the plain nearest neighbour.
+  for (Eigen::Index i = 0; i < m.vertexCount(); ++i)
+    if (sym.mirror[i] == i) EXPECT_LT(std::abs(m.vertices(i, 0)), 0.1) << "vertex " << i << " is fixed far from the plane";
+  EXPECT_LT(sym.mean_residual, 2.0 * sym.axis_residuals[0]);
 }
 
 }  // namespace

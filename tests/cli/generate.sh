@@ -10,6 +10,9 @@ CANOMAP=$(realpath "$1") PYTHON=$2 OUT=$(realpath -m "$3") HERE=$(cd "$(dirname 
 rm -rf "$OUT" && mkdir -p "$OUT"
 cd "$OUT"
 fail() { echo "FAIL: $*" >&2; exit 1; }
+# Every Blender worker keeps its temporary files (Blender's own and the passes) in a folder of
+# its own, removed when the worker ends, even when it is killed: at the end this stays empty.
+export TMPDIR="$OUT/tmp" && mkdir -p "$TMPDIR"
 
 "$CANOMAP" prepare /usr/share/assimp/models/Collada/duck.dae -o duck --diameter 0.12 -q > /dev/null
 cat > scene.json <<'JSON'
@@ -114,4 +117,5 @@ cp -r duck duck_changed && "$CANOMAP" prepare /usr/share/assimp/models/Collada/d
 sed -i "s|$OUT/duck\"|$OUT/duck_changed\"|" broken/canomap/objects.json
 expect_error 1 "objects.json: objects\[0\].render_vertices: the bundle" "$CANOMAP" annotate broken -q
 echo "bad inputs: all rejected with one clear line"
+[ -z "$(ls -A "$TMPDIR")" ] || fail "temporary files left behind: $(ls -A "$TMPDIR" | head -5)"
 echo "generate.sh: OK"

@@ -14,7 +14,8 @@ struct SymmetryOptions {
   // -1 to try all three and keep the best match.
   int axis = -1;
   Eigen::Vector3d center = Eigen::Vector3d::Zero();
-  int candidates = 8;  // nearest neighbours considered when pairing vertices
+  int candidates = 8;      // nearest neighbours considered when pairing vertices
+  int pairing_rounds = 8;  // rounds that pair the vertices left unpaired by the previous round
 };
 
 struct SymmetryMap {
