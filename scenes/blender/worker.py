@@ -131,8 +131,9 @@ PATTERNS = {
 }
 
 
-def procedural_material(mat, spec):
-    """(Re)builds a material from a MaterialSpec: two colours mixed by a pattern."""
+def procedural_material(name, spec):
+    """A new material from a MaterialSpec: two colours mixed by a pattern."""
+    mat = bpy.data.materials.new(name)
     mat.use_nodes = True
     nodes, links = mat.node_tree.nodes, mat.node_tree.links
     nodes.clear()
@@ -169,9 +170,13 @@ class Worker:
         bpy.ops.wm.read_factory_settings(use_empty=True)
         self.scene = bpy.context.scene
         self.models = {}      # model name -> (mesh, [materials])
+        # Objects, meshes, materials and lights of the current frame, all removed before the next.
+        # Materials are made anew each frame: rebuilding the node tree of a material that Cycles'
+        # persistent data already held left some renders with the previous frame's shading.
         self.frame_objects = []
         self.frame_meshes = []
-        self.clutter_materials = []
+        self.frame_materials = []
+        self.frame_lights = []
         self.tmp = tempfile.mkdtemp(prefix="passes-")  # under the TMPDIR the driver made for this worker
         self._setup_render()
         self._setup_world()
@@ -184,7 +189,11 @@ class Worker:
         scene.render.engine = "CYCLES"
         scene.cycles.device = "CPU"
         scene.cycles.use_denoising = False  # Debian's Blender has no OpenImageDenoise
-        scene.render.use_persistent_data = True  # keep Cycles' kernels and data between frames
+        # No persistent data: with it, Cycles carried state from frame to frame and the same frame
+        # spec rendered with different noise (and, before materials were made per frame, different
+        # shading) from run to run; without it, renders are pixel-identical and, measured at 320x240
+        # (armadillo tabletop, 10 frames), 21.1 vs 21.8 frames/min: no loss worth keeping it for.
+        scene.render.use_persistent_data = False
         scene.render.film_transparent = False
         scene.render.use_file_extension = False
         scene.render.resolution_percentage = 100
@@ -233,8 +242,7 @@ class Worker:
         mesh.update()
         self.table = bpy.data.objects.new("Table", mesh)
         self.table.pass_index = 200
-        self.table_material = bpy.data.materials.new("TableMaterial")
-        mesh.materials.append(self.table_material)
+        mesh.materials.append(None)  # each frame's table material goes into this slot
         self.scene.collection.objects.link(self.table)
 
     def _setup_compositor(self):
@@ -275,7 +283,11 @@ class Worker:
             bpy.data.objects.remove(obj, do_unlink=True)
         for mesh in self.frame_meshes:
             bpy.data.meshes.remove(mesh, do_unlink=True)
-        self.frame_objects, self.frame_meshes = [], []
+        for mat in self.frame_materials:
+            bpy.data.materials.remove(mat, do_unlink=True)
+        for light in self.frame_lights:
+            bpy.data.lights.remove(light, do_unlink=True)
+        self.frame_objects, self.frame_meshes, self.frame_materials, self.frame_lights = [], [], [], []
 
     def _slot_file(self, slot):
         for name in (f"{slot}0001", f"{slot}0001.exr"):
@@ -317,6 +329,7 @@ class Worker:
         self.background.inputs["Strength"].default_value = env["strength"]
         for i, light in enumerate(spec["lights"]):
             data = bpy.data.lights.new(f"Light{i}", "POINT")
+            self.frame_lights.append(data)
             data.energy = light["power_w"]
             data.shadow_soft_size = light["radius_m"]
             data.color = light["color"]
@@ -328,7 +341,9 @@ class Worker:
         # Table.
         sx, sy = spec["table"]["size"]
         self.table.scale = (sx, sy, 1.0)
-        procedural_material(self.table_material, spec["table"]["material"])
+        table_material = procedural_material("Table", spec["table"]["material"])
+        self.frame_materials.append(table_material)
+        self.table.data.materials[0] = table_material
 
         # Instances: targets get pass index GT id + 1, clutter 100 + k.
         deformed = req.get("deformed", {})
@@ -353,9 +368,8 @@ class Worker:
                 gt_id += 1
             else:
                 obj.pass_index = 100 + clutter_id
-                while len(self.clutter_materials) <= clutter_id:
-                    self.clutter_materials.append(bpy.data.materials.new(f"Clutter{len(self.clutter_materials)}"))
-                mat = procedural_material(self.clutter_materials[clutter_id], inst["material"])
+                mat = procedural_material(f"Clutter{clutter_id}", inst["material"])
+                self.frame_materials.append(mat)
                 # Clutter meshes are shared between instances: the material goes on the object.
                 obj.material_slots[0].link = "OBJECT"
                 obj.material_slots[0].material = mat
