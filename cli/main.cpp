@@ -116,7 +116,9 @@ int main(int argc, char** argv) {
   canomap::TrainOptions tr;
   std::string tr_input;
   auto* train = app.add_subcommand("train", "Datasets -> a CSE canonical-mapping model (libtorch, CPU by default)");
-  train->add_option("DATA", tr.datasets, "Datasets made by canomap generate")->required()->check(CLI::ExistingDirectory);
+  train->add_option("DATA", tr.datasets, "Datasets made by canomap generate, or detectron2-style CSE COCO files (*.json)")->required()->check(CLI::ExistingPath);
+  train->add_option("--bundle", tr.coco_bundles, "For COCO inputs: the bundle of each ref_model mesh, OBJ/ (named as the bundle) or NAME=OBJ/");
+  train->add_option("--image-root", tr.coco_image_root, "For COCO inputs: folder their file_names are relative to (default: the JSON's folder)")->check(CLI::ExistingDirectory);
   train->add_option("-o,--output", tr.run_dir, "Run folder: config.json, checkpoint.pt, metrics.csv, curves.png")->required();
   train->add_option("--config", tr.config, "Model: small (CPU) or resnet50-fpn (the paper's backbone)")->check(CLI::IsMember({"small", "resnet50-fpn"}))->capture_default_str();
   train->add_option("--init-weights", tr.init_weights, "resnet50-fpn: backbone weights (a torch::save archive a user converted)")->check(CLI::ExistingFile);
@@ -125,12 +127,13 @@ int main(int argc, char** argv) {
   (void)steps;
   train->add_option("--batch", tr.batch, "Images per step")->check(CLI::Range(1, 1024))->capture_default_str();
   train->add_option("--input", tr_input, "Network input WxH (default 320x240; multiples of 8)");
-  train->add_option("--val", tr.val_datasets, "Held-out datasets (default: the last 10% of the training images)")->check(CLI::ExistingDirectory);
+  train->add_option("--val", tr.val_datasets, "Held-out datasets or COCO files (default: the last 10% of the training images)")->check(CLI::ExistingPath);
   train->add_option("--seed", tr.seed, "Seed of the initialisation, data order and augmentation")->capture_default_str();
   train->add_option("--lr", tr.lr, "Peak learning rate (AdamW, warm-up then cosine)")->check(CLI::PositiveNumber)->capture_default_str();
   train->add_option("--validate-every", tr.validate_every, "Validation interval in steps")->check(CLI::PositiveNumber)->capture_default_str();
   train->add_option("--checkpoint-every", tr.checkpoint_every, "Checkpoint interval in steps")->check(CLI::PositiveNumber)->capture_default_str();
   train->add_option("--dense-points", tr.dense_points, "Pixels per instance sampled from the dense vertex maps")->check(CLI::NonNegativeNumber)->capture_default_str();
+  train->add_option("--loss-vertices", tr.loss_vertices, "Vertices per step in the embedding loss's softmax (a seeded uniform sample; 0: all)")->check(CLI::NonNegativeNumber)->capture_default_str();
   train->add_option("-j,--threads", tr.threads, "Torch threads (0: all cores)")->check(CLI::NonNegativeNumber)->capture_default_str();
   train->add_option("--loader-threads", tr.loader_threads, "Data loading threads")->check(CLI::Range(1, 64))->capture_default_str();
   train->add_option("--sigma-e", tr.sigma_e, "Embedding temperature of the soft embedding loss")->check(CLI::PositiveNumber)->capture_default_str();

@@ -1,6 +1,9 @@
 #include "canomap/core/threads.hpp"
 
 #include <dlfcn.h>
+#if defined(__GLIBC__)
+#include <malloc.h>
+#endif
 
 #include <algorithm>
 #include <thread>
@@ -26,6 +29,15 @@ ScopedBlasThreads::ScopedBlasThreads(int n) {
 ScopedBlasThreads::~ScopedBlasThreads() {
   if (previous_ > 0)
     if (auto set = openblasSet()) set(previous_);
+}
+
+void keepLargeAllocations() {
+#if defined(__GLIBC__)
+  // 32 MiB is the largest mmap threshold glibc accepts on 64-bit; a fixed threshold also stops
+  // glibc's dynamic one, and a high trim threshold keeps the heap's top from being released.
+  mallopt(M_MMAP_THRESHOLD, 32 << 20);
+  mallopt(M_TRIM_THRESHOLD, 1 << 30);
+#endif
 }
 
 }  // namespace canomap

@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # canomap train / export at CI size on a small generated dataset (duck, 24 frames, 160x120):
-#  - the training loss drops (fixed seed);
+#  - the training loss drops and the validation geodesic error falls (fixed seed);
 #  - two half runs (--stop-after, then --resume) equal one full run bit for bit, single-threaded
 #    (compared through the exported model files);
 #  - metrics.csv, curves.png and config.json are written; bad inputs fail with one clear line.
@@ -42,12 +42,60 @@ first = sum(float(r["loss"]) for r in rows[:5]) / 5
 last = sum(float(r["loss"]) for r in rows[-5:]) / 5
 emb0 = sum(float(r["loss_embedding"]) for r in rows[:5]) / 5
 emb1 = sum(float(r["loss_embedding"]) for r in rows[-5:]) / 5
-val = [r for r in csv.DictReader(open(sys.argv[1])) if r["val_median_ge"]]
-print(f"loss: {first:.3f} -> {last:.3f} (embedding {emb0:.3f} -> {emb1:.3f}); validation median geodesic error "
-      + ", ".join(f"{float(v['val_median_ge']):.3f}" for v in val) + " of the diameter")
+print(f"loss: {first:.3f} -> {last:.3f} (embedding {emb0:.3f} -> {emb1:.3f}) over 30 steps")
 assert last < 0.8 * first, "the training loss did not drop by 20%"
 assert emb1 < emb0, "the embedding loss did not drop"
 PY
+# The geodesic error needs more steps than the loss to move (the first ~100 steps learn the
+# mask and spread the embedding): 300 steps, validated every 100 (about 25 s on one core).
+"$CANOMAP" train data --steps 300 --batch 4 --input 160x120 --validate-every 100 --seed 5 -j 1 --loader-threads 1 -q -o learn > /dev/null
+"$PYTHON" - learn/metrics.csv <<'PY'
+import csv, sys
+val = [r for r in csv.DictReader(open(sys.argv[1])) if r["val_median_ge"]]
+assert len(val) == 3, f"{len(val)} validation rows"
+f = lambda key: ", ".join(f"{float(v[key]):.3f}" for v in val)
+print(f"validation at steps 100, 200, 300: geodesic error median {f('val_median_ge')}, mean {f('val_mean_ge')} of the diameter; GPS {f('val_gps')}")
+for key in ("val_median_ge", "val_mean_ge"):
+    assert float(val[-1][key]) < float(val[0][key]), f"the validation geodesic error ({key}) did not fall"
+assert float(val[-1]["val_gps"]) > float(val[0]["val_gps"]), "the validation GPS did not rise"
+PY
+# detectron2-style input: the same scene as a bare COCO file (uncompressed RLE masks; polygons are
+# unit-tested), no canomap extras, images under --image-root: the same first loss as the canomap dataset
+# (no dense points: those come from canomap's vertex maps).
+scene=data/train_pbr/000000
+"$PYTHON" - "$scene/scene_gt_coco.json" coco.json <<'PY'
+import json, sys
+import numpy as np
+coco = json.load(open(sys.argv[1]))
+def rle_decode(counts, h, w):  # pycocotools' compressed string form
+    runs, p = [], 0
+    while p < len(counts):
+        x, k, more = 0, 0, True
+        while more:
+            c = ord(counts[p]) - 48; x |= (c & 0x1f) << (5 * k); more = bool(c & 0x20); p += 1; k += 1
+            if not more and (c & 0x10): x |= -1 << (5 * k)
+        if len(runs) > 2: x += runs[-2]
+        runs.append(x)
+    flat = np.zeros(h * w, np.uint8); pos, v = 0, 0
+    for r in runs: flat[pos:pos + r] = v; pos += r; v ^= 1
+    return flat.reshape(w, h).T, runs
+out = {"images": [{"id": im["id"], "file_name": im["file_name"], "width": im["width"], "height": im["height"]} for im in coco["images"]],
+       "categories": coco["categories"], "annotations": []}
+for i, a in enumerate(coco["annotations"]):
+    h, w = a["segmentation"]["size"]
+    mask, runs = rle_decode(a["segmentation"]["counts"], h, w)
+    b = {k: a[k] for k in ("id", "image_id", "category_id", "bbox", "area", "iscrowd", "dp_x", "dp_y", "dp_vertex", "ref_model")}
+    b["segmentation"] = {"size": [h, w], "counts": runs}
+    out["annotations"].append(b)
+json.dump(out, open(sys.argv[2], "w"))
+PY
+COCO_TRAIN=("$CANOMAP" train coco.json --bundle duck --image-root "$scene" --steps 1 --batch 4 --input 160x120 --seed 5 -j 1 --dense-points 0 -q)
+"${COCO_TRAIN[@]}" -o coco_run > /dev/null
+"$CANOMAP" train data -o native_run --steps 1 --batch 4 --input 160x120 --seed 5 -j 1 --dense-points 0 -q > /dev/null
+[ "$(sed -n 2p coco_run/metrics.csv | cut -d, -f1-6)" = "$(sed -n 2p native_run/metrics.csv | cut -d, -f1-6)" ] ||
+  fail "COCO input trains differently: $(sed -n 2p coco_run/metrics.csv) vs $(sed -n 2p native_run/metrics.csv)"
+echo "detectron2-style COCO input: first losses identical to the canomap dataset's"
+
 head -c 8 full/curves.png | od -An -c | grep -q "P   N   G" || fail "curves.png is not a PNG"
 [ -s full/config.json ] || fail "no config.json"
 
@@ -62,4 +110,9 @@ expect_error 1 "multiple of 8" "$CANOMAP" train data -o bad2 --steps 2 --input 1
 expect_error 1 "holds a training run" "${TRAIN[@]}" -o full
 expect_error 1 "other settings" "$CANOMAP" train data -o full --steps 31 --batch 4 --input 160x120 --seed 5 --resume -q
 expect_error 2 "input" "$CANOMAP" train data -o bad3 --input big -q
+expect_error 1 "ref_model.*unknown mesh duck.*--bundle" "$CANOMAP" train coco.json --image-root "$scene" -o bad4 --steps 1 -q
+"$PYTHON" -c "import json; c = json.load(open('coco.json')); del c['annotations'][1]['dp_vertex'][3]; json.dump(c, open('coco_bad.json', 'w'))"
+expect_error 1 "coco_bad.json: annotations\[id [0-9]*\].dp_x: dp_x, dp_y and dp_vertex differ" "$CANOMAP" train coco_bad.json --bundle duck --image-root "$scene" -o bad5 --steps 1 -q
+expect_error 1 "file_name.*no such file" "$CANOMAP" train coco.json --bundle duck -o bad6 --steps 1 -q
+for d in bad1 bad2 bad3 bad4 bad5 bad6; do [ ! -e $d ] || fail "$d/ left behind"; done
 echo "train.sh: OK"

@@ -13,6 +13,30 @@
 namespace canomap::trainer {
 namespace {
 
+TEST(CocoInput, PolygonsFillThePixelsWhoseCentresAreInside) {
+  const int W = 20, H = 16;
+  // A rectangle with corners on the pixel grid: exactly the pixels it covers.
+  auto rect = rasterizePolygons({{2, 3, 6, 3, 6, 7, 2, 7}}, W, H);
+  for (int y = 0; y < H; ++y)
+    for (int x = 0; x < W; ++x) ASSERT_EQ(rect[size_t(y * W + x)], (x >= 2 && x < 6 && y >= 3 && y < 7) ? 1 : 0) << x << "," << y;
+  // A triangle plus a separate quad (one instance in two parts), against an independent
+  // point-in-triangle test at every pixel centre.
+  const double ax = 1.3, ay = 0.7, bx = 17.6, by = 4.2, cx = 6.1, cy = 14.8;
+  auto mask = rasterizePolygons({{ax, ay, bx, by, cx, cy}, {15, 10, 19, 10, 19, 15, 15, 15}}, W, H);
+  int inside = 0;
+  for (int y = 0; y < H; ++y)
+    for (int x = 0; x < W; ++x) {
+      const double px = x + 0.5, py = y + 0.5;
+      auto side = [&](double x0, double y0, double x1, double y1) { return (x1 - x0) * (py - y0) - (y1 - y0) * (px - x0); };
+      const double s0 = side(ax, ay, bx, by), s1 = side(bx, by, cx, cy), s2 = side(cx, cy, ax, ay);
+      const bool in_triangle = (s0 > 0 && s1 > 0 && s2 > 0) || (s0 < 0 && s1 < 0 && s2 < 0);
+      const bool in_quad = x >= 15 && x < 19 && y >= 10 && y < 15;
+      inside += in_triangle || in_quad;
+      ASSERT_EQ(mask[size_t(y * W + x)], (in_triangle || in_quad) ? 1 : 0) << x << "," << y;
+    }
+  EXPECT_GT(inside, 60);
+}
+
 TEST(Losses, SoftEmbeddingLossMatchesHandComputedValue) {
   // Three vertices on a path 0 - 1 - 2 (geodesics 0, 1, 2), unit embeddings in 2-D.
   const auto E = torch::tensor({{1.0f, 0.0f}, {0.0f, 1.0f}, {-1.0f, 0.0f}});

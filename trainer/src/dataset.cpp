@@ -61,10 +61,142 @@ int TrainingSet::objectIndex(const std::string& name) const {
   return -1;
 }
 
-TrainingSet loadTrainingSet(const std::vector<fs::path>& datasets, std::vector<std::shared_ptr<ObjectData>> objects) {
+std::vector<uint8_t> rasterizePolygons(const std::vector<std::vector<double>>& polygons, int width, int height) {
+  // Per polygon, the even-odd rule along each row of pixel centres (y + 0.5 in COCO's corner
+  // coordinates); an instance's polygons are unioned, as pycocotools merges them.
+  std::vector<uint8_t> mask(size_t(width) * size_t(height), 0);
+  std::vector<double> crossings;
+  for (const auto& p : polygons) {
+    const size_t n = p.size() / 2;
+    for (int y = 0; y < height; ++y) {
+      const double cy = y + 0.5;
+      crossings.clear();
+      for (size_t i = 0; i < n; ++i) {
+        const double x0 = p[2 * i], y0 = p[2 * i + 1], x1 = p[2 * ((i + 1) % n)], y1 = p[2 * ((i + 1) % n) + 1];
+        if ((y0 <= cy) != (y1 <= cy)) crossings.push_back(x0 + (cy - y0) / (y1 - y0) * (x1 - x0));
+      }
+      std::sort(crossings.begin(), crossings.end());
+      for (size_t k = 0; k + 1 < crossings.size(); k += 2) {
+        // Pixels whose centres x + 0.5 lie in [a, b).
+        const int first = std::max(0, int(std::ceil(crossings[k] - 0.5))), last = std::min(width, int(std::ceil(crossings[k + 1] - 0.5)));
+        for (int x = first; x < last; ++x) mask[size_t(y) * size_t(width) + size_t(x)] = 1;
+      }
+    }
+  }
+  return mask;
+}
+
+namespace {
+
+std::string annotationField(const json& a, const char* key) {
+  return "annotations[id " + std::to_string(a.value("id", 0)) + "]." + key;
+}
+
+// COCO's three mask forms as compressed RLE: an RLE whose counts are a string, an uncompressed
+// RLE (counts a list of run lengths, column-major, starting with zeros), or polygons.
+std::string maskAsRle(const json& a, const fs::path& coco_file, int width, int height) {
+  const std::string field = annotationField(a, "segmentation");
+  if (!a.contains("segmentation")) throw InputError(coco_file, field, "missing (training needs the instance mask)");
+  const json& seg = a.at("segmentation");
+  std::vector<uint8_t> mask(size_t(width) * size_t(height), 0);
+  if (seg.is_object()) {
+    const json& counts = seg.at("counts");
+    if (seg.contains("size") && (seg.at("size").at(0).get<int>() != height || seg.at("size").at(1).get<int>() != width))
+      throw InputError(coco_file, field + ".size", "is not the image's [height, width]");
+    if (counts.is_string()) {
+      decodeCocoRle(counts.get<std::string>(), width, height);  // validates it
+      return counts.get<std::string>();
+    }
+    size_t pos = 0;
+    uint8_t value = 0;
+    for (const json& run : counts) {
+      const size_t n = run.get<size_t>();
+      if (pos + n > mask.size()) throw InputError(coco_file, field + ".counts", "runs cover more than the image");
+      for (size_t k = pos; k < pos + n; ++k) mask[(k % size_t(height)) * size_t(width) + k / size_t(height)] = value;
+      pos += n;
+      value ^= 1;
+    }
+    if (pos != mask.size()) throw InputError(coco_file, field + ".counts", "runs do not cover the image");
+  } else if (seg.is_array()) {
+    std::vector<std::vector<double>> polygons;
+    for (const json& polygon : seg) {
+      if (!polygon.is_array() || polygon.size() < 6 || polygon.size() % 2) throw InputError(coco_file, field, "a polygon needs at least 3 (x, y) pairs");
+      polygons.push_back(polygon.get<std::vector<double>>());
+    }
+    mask = rasterizePolygons(polygons, width, height);
+  } else {
+    throw InputError(coco_file, field, "is neither an RLE nor a list of polygons");
+  }
+  return encodeCocoRle(mask, width, height);
+}
+
+}  // namespace
+
+InstanceLabel parseCseAnnotation(const json& a, const fs::path& coco_file, const TrainingSet& set, int width, int height) {
+  for (const char* key : {"dp_x", "dp_y", "dp_vertex", "ref_model", "bbox"})
+    if (!a.contains(key)) throw InputError(coco_file, annotationField(a, key), "missing (not a CSE annotation)");
+  InstanceLabel l;
+  const std::string mesh = a.at("ref_model").get<std::string>();
+  l.object = set.objectIndex(mesh);
+  if (l.object < 0) throw InputError(coco_file, annotationField(a, "ref_model"), "unknown mesh " + mesh + " (pass --bundle " + mesh + "=OBJ/)");
+  l.gt_id = a.value("gt_id", 0);
+  for (int k = 0; k < 4; ++k) l.bbox[k] = a.at("bbox").at(k).get<float>();
+  l.rle = maskAsRle(a, coco_file, width, height);
+  const auto& dx = a.at("dp_x");
+  const auto& dy = a.at("dp_y");
+  const auto& dv = a.at("dp_vertex");
+  if (dx.size() != dy.size() || dx.size() != dv.size()) throw InputError(coco_file, annotationField(a, "dp_x"), "dp_x, dp_y and dp_vertex differ in length");
+  for (size_t k = 0; k < dx.size(); ++k) {
+    // x_img = x0 + dp_x * w / 256 in continuous coordinates; pixel centres are at +0.5.
+    LabelPoint p;
+    p.x = l.bbox[0] + dx[k].get<float>() * l.bbox[2] / 256.f - 0.5f;
+    p.y = l.bbox[1] + dy[k].get<float>() * l.bbox[3] / 256.f - 0.5f;
+    p.vertex = dv[k].get<int32_t>();
+    if (p.vertex < 0 || p.vertex >= set.objects[size_t(l.object)]->vertices)
+      throw InputError(coco_file, annotationField(a, "dp_vertex"), "vertex id " + std::to_string(p.vertex) + " out of range for " + mesh);
+    l.keypoints.push_back(p);
+  }
+  return l;
+}
+
+void appendCocoDataset(const fs::path& coco_file, const fs::path& image_root, TrainingSet& set) {
+  const json coco = readJsonFile(coco_file);
+  if (!coco.is_object() || !coco.contains("images") || !coco.contains("annotations"))
+    throw InputError(coco_file, "", "not a COCO file (needs images and annotations)");
+  std::map<int, size_t> by_id;
+  for (const json& im : coco.at("images")) {
+    ImageRecord r;
+    r.image = image_root / im.at("file_name").get<std::string>();
+    r.width = im.at("width").get<int>();
+    r.height = im.at("height").get<int>();
+    if (!fs::exists(r.image)) throw InputError(coco_file, "images[id " + std::to_string(im.at("id").get<int>()) + "].file_name", "no such file " + r.image.string());
+    by_id[im.at("id").get<int>()] = set.images.size();
+    set.images.push_back(std::move(r));
+  }
+  for (const json& a : coco.at("annotations")) {
+    if (a.value("iscrowd", 0) || a.value("ignore", false)) continue;
+    if (!a.contains("dp_vertex")) continue;  // a plain COCO instance without CSE labels
+    auto it = by_id.find(a.at("image_id").get<int>());
+    if (it == by_id.end()) throw InputError(coco_file, annotationField(a, "image_id"), "no such image");
+    ImageRecord& image = set.images[it->second];
+    image.instances.push_back(parseCseAnnotation(a, coco_file, set, image.width, image.height));
+  }
+}
+
+TrainingSet loadTrainingSet(const std::vector<fs::path>& datasets, std::vector<std::shared_ptr<ObjectData>> objects, const CocoInput& coco) {
   TrainingSet set;
   set.objects = std::move(objects);
+  for (const auto& [name, bundle] : coco.bundles) {
+    if (!name.empty() && set.objectIndex(name) >= 0) continue;
+    auto object = loadObjectData(bundle);
+    if (!name.empty()) object->name = name;
+    if (set.objectIndex(object->name) < 0) set.objects.push_back(std::move(object));
+  }
   for (const fs::path& data : datasets) {
+    if (data.extension() == ".json") {
+      appendCocoDataset(data, coco.image_root.empty() ? data.parent_path() : coco.image_root, set);
+      continue;
+    }
     const fs::path objects_file = data / "canomap" / "objects.json";
     JsonFields top(readJsonFile(objects_file), objects_file);
     for (JsonFields o : top.objects("objects")) {
@@ -98,29 +230,10 @@ TrainingSet loadTrainingSet(const std::vector<fs::path>& datasets, std::vector<s
       }
       for (const json& a : coco.at("annotations")) {
         if (a.value("ignore", false)) continue;
-        for (const char* key : {"dp_x", "dp_y", "dp_vertex", "ref_model"})
-          if (!a.contains(key)) throw InputError(coco_file, std::string("annotations[") + std::to_string(a.value("id", 0)) + "]." + key, "missing (not a CSE annotation)");
-        InstanceLabel l;
-        l.object = set.objectIndex(a.at("ref_model").get<std::string>());
-        if (l.object < 0) throw InputError(coco_file, "ref_model", "unknown object " + a.at("ref_model").get<std::string>());
-        l.gt_id = a.value("gt_id", 0);
-        for (int k = 0; k < 4; ++k) l.bbox[k] = a.at("bbox")[k].get<float>();
-        l.rle = a.at("segmentation").at("counts").get<std::string>();
-        const auto& dx = a.at("dp_x");
-        const auto& dy = a.at("dp_y");
-        const auto& dv = a.at("dp_vertex");
-        for (size_t k = 0; k < dx.size(); ++k) {
-          // x_img = x0 + dp_x * w / 256 in continuous coordinates; pixel centres are at +0.5.
-          LabelPoint p;
-          p.x = l.bbox[0] + dx[k].get<float>() * l.bbox[2] / 256.f - 0.5f;
-          p.y = l.bbox[1] + dy[k].get<float>() * l.bbox[3] / 256.f - 0.5f;
-          p.vertex = dv[k].get<int32_t>();
-          if (p.vertex < 0 || p.vertex >= set.objects[size_t(l.object)]->vertices) throw InputError(coco_file, "dp_vertex", "vertex id out of range");
-          l.keypoints.push_back(p);
-        }
         auto it = by_id.find(a.at("image_id").get<int>());
         if (it == by_id.end()) throw InputError(coco_file, "annotations.image_id", "no such image");
-        set.images[it->second].instances.push_back(std::move(l));
+        ImageRecord& image = set.images[it->second];
+        image.instances.push_back(parseCseAnnotation(a, coco_file, set, image.width, image.height));
       }
     }
   }

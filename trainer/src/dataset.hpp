@@ -58,10 +58,24 @@ struct TrainingSet {
   int objectIndex(const std::string& name) const;  // -1 if absent
 };
 
-// Reads datasets made by canomap generate (their canomap/objects.json names the bundles).
-// Objects are matched by name across datasets; `objects` may hold them already (training and
-// validation sets share one list).
-TrainingSet loadTrainingSet(const std::vector<std::filesystem::path>& datasets, std::vector<std::shared_ptr<ObjectData>> objects = {});
+// detectron2-style CSE COCO files among the inputs: their ref_model names are matched to the
+// names of these bundles (the bundle's own name when the key is empty), and their file_names are
+// read under image_root (default: the JSON file's folder).
+struct CocoInput {
+  std::vector<std::pair<std::string, std::filesystem::path>> bundles;
+  std::filesystem::path image_root;
+};
+
+// Reads datasets made by canomap generate (their canomap/objects.json names the bundles) and
+// COCO files (paths ending in .json). Objects are matched by name across datasets; `objects` may
+// hold them already (training and validation sets share one list).
+TrainingSet loadTrainingSet(const std::vector<std::filesystem::path>& datasets, std::vector<std::shared_ptr<ObjectData>> objects = {},
+                            const CocoInput& coco = {});
+
+// An instance's COCO polygons ([x0, y0, x1, y1, ...] in pixel-corner coordinates) as a
+// row-major mask: the union of the pixels whose centres lie inside each polygon (even-odd rule).
+// pycocotools' rasterizer may differ by a pixel along edges passing near pixel centres.
+std::vector<uint8_t> rasterizePolygons(const std::vector<std::vector<double>>& polygons, int width, int height);
 
 struct AugmentOptions {
   int width = 320, height = 240;  // network input

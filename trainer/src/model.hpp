@@ -32,8 +32,9 @@ class CseNetImpl : public torch::nn::Module {
   // All heads in one tensor [B, outputChannels(), H/4, W/4] (the exported/ONNX graph).
   torch::Tensor forward(torch::Tensor image);
   NetOutput split(const torch::Tensor& packed) const;
-  // Unit vertex embeddings of object o from its basis Phi [N, K].
-  torch::Tensor vertexEmbeddings(int object, const torch::Tensor& phi) const;
+  // Unit vertex embeddings of object o from its basis Phi [N, K]; of the vertices `rows` only
+  // (ascending ids) when not empty.
+  torch::Tensor vertexEmbeddings(int object, const torch::Tensor& phi, const std::vector<int64_t>& rows = {}) const;
   const ModelConfig& config() const { return config_; }
   torch::nn::Module& backbone() { return *backbone_; }
   torch::nn::Sequential& head() { return head_; }

@@ -35,6 +35,13 @@ struct Batch {
   int64_t step = 0;
 };
 
+Batch toDevice(Batch b, const torch::Device& device) {
+  if (device.is_cpu()) return b;
+  for (torch::Tensor* t : {&b.images, &b.segmentation, &b.centre, &b.size, &b.size_weight, &b.point_batch, &b.point_xy, &b.point_vertex, &b.point_object})
+    *t = t->to(device);
+  return b;
+}
+
 Batch collate(const std::vector<Sample>& samples, int W, int H, int C) {
   const int64_t B = int64_t(samples.size()), w4 = W / kStride, h4 = H / kStride;
   Batch b;
@@ -153,13 +160,37 @@ struct Losses {
   torch::Tensor total, embedding, segmentation, centre, size;
 };
 
-// Geodesic rows [P, N] (metres) of the ground-truth vertices.
-torch::Tensor geodesicRows(const ObjectData& obj, const torch::Tensor& vertices) {
-  const int64_t P = vertices.size(0);
-  auto rows = torch::empty({P, obj.vertices});
+// Geodesic distances [P, columns] (metres) from the ground-truth vertices to the vertices
+// `columns` (all N when empty).
+torch::Tensor geodesicRows(const ObjectData& obj, const torch::Tensor& vertices, const std::vector<int64_t>& columns) {
+  const int64_t P = vertices.size(0), n = columns.empty() ? obj.vertices : int64_t(columns.size());
+  auto rows = torch::empty({P, n});
   const auto* v = vertices.data_ptr<int64_t>();
-  for (int64_t i = 0; i < P; ++i) obj.geodesicRow(int32_t(v[i]), rows[i].data_ptr<float>());
+  std::vector<float> full(columns.empty() ? 0 : size_t(obj.vertices));
+  for (int64_t i = 0; i < P; ++i) {
+    float* out = rows[i].data_ptr<float>();
+    if (columns.empty()) {
+      obj.geodesicRow(int32_t(v[i]), out);
+    } else {
+      for (int64_t k = 0; k < n; ++k) out[k] = obj.geodesic(int32_t(v[i]), int32_t(columns[size_t(k)]));
+    }
+  }
   return rows;
+}
+
+// The vertices the embedding loss of step `step` compares against: a seeded uniform sample of
+// `count` of the object's N vertices (all when count is 0 or >= N). The softmax over a uniform
+// sample of the surface is a Monte-Carlo estimate of the one over all vertices, at a fraction of
+// the cost: with 25K vertices and ~2K points per batch, the full [P, N] logits are most of a step.
+std::vector<int64_t> lossVertices(int64_t N, int count, uint64_t seed, int64_t step, size_t object) {
+  if (count <= 0 || count >= N) return {};
+  std::mt19937_64 rng(mixSeed(mixSeed(seed ^ 0x5eed, uint64_t(step)), object));
+  std::vector<int64_t> all(static_cast<size_t>(N));
+  std::iota(all.begin(), all.end(), int64_t{0});
+  for (int k = 0; k < count; ++k) std::swap(all[size_t(k)], all[size_t(k) + size_t(rng() % uint64_t(N - k))]);
+  all.resize(size_t(count));
+  std::sort(all.begin(), all.end());
+  return all;
 }
 
 Losses computeLosses(CseNet& net, const Batch& b, const TrainingSet& set, const std::vector<torch::Tensor>& phi, const TrainOptions& o) {
@@ -169,19 +200,22 @@ Losses computeLosses(CseNet& net, const Batch& b, const TrainingSet& set, const 
   l.centre = centreFocalLoss(out.centre, b.centre);
   const auto w = b.size_weight.unsqueeze(1);
   l.size = (torch::abs(out.size - b.size) * w).sum() / w.sum().clamp_min(1.0);
-  l.embedding = torch::zeros({});
+  const torch::Device device = b.images.device();
+  l.embedding = torch::zeros({}, device);
   if (b.point_xy.size(0) > 0) {
     const auto e_all = samplePoints(out.embedding, b.point_batch, b.point_xy, o.input_width, o.input_height);
     const auto e_unit = e_all / e_all.norm(2, 1, true).clamp_min(1e-6);
     int64_t counted = 0;
-    torch::Tensor sum = torch::zeros({});
+    torch::Tensor sum = torch::zeros({}, device);
     for (size_t obj = 0; obj < set.objects.size(); ++obj) {
       const auto idx = (b.point_object == int64_t(obj)).nonzero().view(-1);
       if (idx.numel() == 0) continue;
-      const auto E = net->vertexEmbeddings(int(obj), phi[obj]);
+      const auto columns = lossVertices(set.objects[obj]->vertices, o.loss_vertices, o.seed, b.step, obj);
+      auto E = net->vertexEmbeddings(int(obj), phi[obj], columns);
       const auto gt = b.point_vertex.index_select(0, idx);
       const double sigma_g = o.sigma_g_fraction * set.objects[obj]->diameter_m;
-      sum = sum + softEmbeddingLoss(e_unit.index_select(0, idx), E, geodesicRows(*set.objects[obj], gt), o.sigma_e, sigma_g) * double(idx.numel());
+      const auto G = geodesicRows(*set.objects[obj], gt.cpu(), columns).to(device);
+      sum = sum + softEmbeddingLoss(e_unit.index_select(0, idx), E, G, o.sigma_e, sigma_g) * double(idx.numel());
       counted += idx.numel();
     }
     l.embedding = sum / double(std::max<int64_t>(1, counted));
@@ -191,12 +225,12 @@ Losses computeLosses(CseNet& net, const Batch& b, const TrainingSet& set, const 
 }
 
 struct ValidationResult {
-  double mask_iou = 0, median = 0, under5 = 0, under10 = 0, gps = 0;
+  double mask_iou = 0, median = 0, mean = 0, under5 = 0, under10 = 0, gps = 0;
   int64_t points = 0;
 };
 
 ValidationResult validate(CseNet& net, const TrainingSet& set, const std::vector<size_t>& images, const std::vector<torch::Tensor>& phi,
-                          const TrainOptions& o) {
+                          const TrainOptions& o, const torch::Device& device) {
   torch::NoGradGuard no_grad;
   net->eval();
   AugmentOptions aug;
@@ -209,7 +243,7 @@ ValidationResult validate(CseNet& net, const TrainingSet& set, const std::vector
   for (size_t start = 0; start < images.size(); start += 8) {
     std::vector<Sample> samples;
     for (size_t k = start; k < std::min(images.size(), start + 8); ++k) samples.push_back(makeSample(set.images[images[k]], set, aug, 0));
-    const Batch b = collate(samples, o.input_width, o.input_height, int(set.objects.size()));
+    const Batch b = toDevice(collate(samples, o.input_width, o.input_height, int(set.objects.size())), device);
     const auto out = net->split(net->forward(b.images));
     const auto pred_fg = out.segmentation.argmax(1).ne(0), gt_fg = b.segmentation.ne(0);
     inter += (pred_fg & gt_fg).sum().item<double>();
@@ -220,8 +254,8 @@ ValidationResult validate(CseNet& net, const TrainingSet& set, const std::vector
     for (size_t obj = 0; obj < set.objects.size(); ++obj) {
       const auto idx = (b.point_object == int64_t(obj)).nonzero().view(-1);
       if (idx.numel() == 0) continue;
-      const auto pred = torch::mm(e_unit.index_select(0, idx), E[obj].t()).argmax(1);
-      const auto gt = b.point_vertex.index_select(0, idx);
+      const auto pred = torch::mm(e_unit.index_select(0, idx), E[obj].t()).argmax(1).cpu();
+      const auto gt = b.point_vertex.index_select(0, idx).cpu();
       const double d = set.objects[obj]->diameter_m, kappa = 0.15 * d;
       for (int64_t i = 0; i < idx.numel(); ++i) {
         const double g = set.objects[obj]->geodesic(int32_t(pred[i].item<int64_t>()), int32_t(gt[i].item<int64_t>()));
@@ -237,6 +271,7 @@ ValidationResult validate(CseNet& net, const TrainingSet& set, const std::vector
   if (!errors.empty()) {
     std::sort(errors.begin(), errors.end());
     r.median = errors[errors.size() / 2];
+    r.mean = std::accumulate(errors.begin(), errors.end(), 0.0) / double(errors.size());
     r.under5 = double(std::lower_bound(errors.begin(), errors.end(), 0.05) - errors.begin()) / double(errors.size());
     r.under10 = double(std::lower_bound(errors.begin(), errors.end(), 0.10) - errors.begin()) / double(errors.size());
     r.gps = gps / double(errors.size());
@@ -254,7 +289,7 @@ json configJson(const TrainOptions& o, const TrainingSet& set) {
           {"seed", o.seed}, {"steps", o.steps}, {"lr", o.lr}, {"weight_decay", o.weight_decay}, {"warmup_steps", o.warmup_steps},
           {"grad_clip", o.grad_clip}, {"sigma_e", o.sigma_e}, {"sigma_g_fraction", o.sigma_g_fraction},
           {"weights", {{"embedding", o.weight_embedding}, {"segmentation", o.weight_segmentation}, {"centre", o.weight_centre}, {"size", o.weight_size}}},
-          {"dense_points", o.dense_points}, {"objects", objects}, {"datasets", datasets}};
+          {"dense_points", o.dense_points}, {"loss_vertices", o.loss_vertices}, {"objects", objects}, {"datasets", datasets}};
 }
 
 double learningRate(const TrainOptions& o, int64_t step) {
@@ -308,7 +343,7 @@ void drawCurves(const fs::path& run) {
     return v;
   };
   plotCurves(run / "curves.png", {{"training losses", pick({"loss", "loss_embedding", "loss_segmentation", "loss_centre", "loss_size"})},
-                                  {"validation: geodesic error / diameter (median) and fractions under 5% and 10%", pick({"val_median_ge", "val_under_5", "val_under_10"})},
+                                  {"validation: geodesic error / diameter (median, mean) and fractions under 5% and 10%", pick({"val_median_ge", "val_mean_ge", "val_under_5", "val_under_10"})},
                                   {"validation: mask IoU and GPS (kappa = 0.15 diameter)", pick({"val_mask_iou", "val_gps"})}});
 }
 
@@ -320,16 +355,23 @@ TrainReport trainModel(const TrainOptions& o) {
     throw Error("--input must be at least 32 and a multiple of 8 in both sides (got " + std::to_string(o.input_width) + "x" + std::to_string(o.input_height) + ")");
   const int threads = o.threads > 0 ? o.threads : defaultThreadCount();
   torch::set_num_threads(threads);  // libtorch defaults to one thread here
+  keepLargeAllocations();
   torch::manual_seed(o.seed);
 
-  TrainingSet set = loadTrainingSet(o.datasets);
+  CocoInput coco;
+  coco.image_root = o.coco_image_root;
+  for (const std::string& b : o.coco_bundles) {
+    const size_t eq = b.find('=');
+    coco.bundles.emplace_back(eq == std::string::npos ? "" : b.substr(0, eq), eq == std::string::npos ? b : b.substr(eq + 1));
+  }
+  TrainingSet set = loadTrainingSet(o.datasets, {}, coco);
   std::vector<size_t> train_images, val_images;
   TrainingSet val_set;
   const TrainingSet* val = &set;
   for (size_t i = 0; i < set.images.size(); ++i)
     if (!set.images[i].instances.empty()) train_images.push_back(i);
   if (!o.val_datasets.empty()) {
-    val_set = loadTrainingSet(o.val_datasets, set.objects);
+    val_set = loadTrainingSet(o.val_datasets, set.objects, coco);
     if (val_set.objects.size() != set.objects.size()) throw Error("the validation data hold objects the training data do not");
     for (size_t i = 0; i < val_set.images.size(); ++i)
       if (!val_set.images[i].instances.empty()) val_images.push_back(i);
@@ -351,10 +393,13 @@ TrainReport trainModel(const TrainOptions& o) {
   mc.objects = int(set.objects.size());
   mc.embedding_dim = o.embedding_dim;
   for (const auto& obj : set.objects) mc.lbo_dims.push_back(obj->K);
+  // A GPU when libtorch was built with CUDA and sees one (Debian's libtorch is CPU-only).
+  const torch::Device device = torch::cuda::is_available() ? torch::Device(torch::kCUDA) : torch::Device(torch::kCPU);
   CseNet net(mc);
+  net->to(device);
   if (!o.init_weights.empty()) {
     torch::serialize::InputArchive archive;
-    archive.load_from(o.init_weights.string());
+    archive.load_from(o.init_weights.string(), device);
     net->backbone().load(archive);
   }
   torch::optim::AdamW opt(net->parameters(), torch::optim::AdamWOptions(o.lr).weight_decay(o.weight_decay));
@@ -363,7 +408,7 @@ TrainReport trainModel(const TrainOptions& o) {
     const json before = readJsonFile(config_file);
     if (before != config) throw InputError(config_file, "", "the run was started with other settings or data; use a new folder");
     torch::serialize::InputArchive archive;
-    archive.load_from((o.run_dir / "checkpoint.pt").string());
+    archive.load_from((o.run_dir / "checkpoint.pt").string(), device);
     net->load(archive);
     torch::serialize::InputArchive opt_archive;
     archive.read("optimizer", opt_archive);
@@ -373,10 +418,10 @@ TrainReport trainModel(const TrainOptions& o) {
     start_step = step.item<int64_t>();
   } else {
     writeFileAtomic(config_file, config.dump(2) + "\n");
-    std::ofstream(o.run_dir / "metrics.csv") << "step,loss,loss_embedding,loss_segmentation,loss_centre,loss_size,lr,images_per_s,val_mask_iou,val_median_ge,val_under_5,val_under_10,val_gps\n";
+    std::ofstream(o.run_dir / "metrics.csv") << "step,loss,loss_embedding,loss_segmentation,loss_centre,loss_size,lr,images_per_s,val_mask_iou,val_median_ge,val_mean_ge,val_under_5,val_under_10,val_gps\n";
   }
   std::vector<torch::Tensor> phi;
-  for (const auto& obj : set.objects) phi.push_back(torch::from_blob(obj->phi.data(), {obj->vertices, obj->K}, torch::kFloat).clone());
+  for (const auto& obj : set.objects) phi.push_back(torch::from_blob(obj->phi.data(), {obj->vertices, obj->K}, torch::kFloat).to(device, false, true));
   std::vector<torch::Tensor> val_phi = phi;
 
   AugmentOptions aug;
@@ -386,9 +431,9 @@ TrainReport trainModel(const TrainOptions& o) {
   Loader loader(set, train_images, aug, o.batch, o.seed, start_step, o.loader_threads, 2);
 
   if (!o.quiet)
-    std::fprintf(stderr, "train: %zu training / %zu validation images, %zu object%s, %s model, %dx%d input, batch %d, %d threads, steps %lld..%lld\n",
+    std::fprintf(stderr, "train: %zu training / %zu validation images, %zu object%s, %s model, %dx%d input, batch %d, %d threads, on %s, steps %lld..%lld\n",
                  train_images.size(), val_images.size(), set.objects.size(), set.objects.size() == 1 ? "" : "s", o.config.c_str(), o.input_width,
-                 o.input_height, o.batch, threads, (long long)start_step, (long long)o.steps);
+                 o.input_height, o.batch, threads, device.str().c_str(), (long long)start_step, (long long)o.steps);
   TrainReport report;
   net->train();
   ProgressBar bar("train", o.steps - start_step, "steps", !o.quiet);
@@ -400,7 +445,7 @@ TrainReport trainModel(const TrainOptions& o) {
   for (; step < o.steps; ++step) {
     if (interruptRequested() || (o.minutes > 0 && elapsed() > 60 * o.minutes) || (o.stop_after > 0 && step - start_step >= o.stop_after)) break;
     const auto t_wait = std::chrono::steady_clock::now();
-    const Batch b = loader.get(step);
+    const Batch b = toDevice(loader.get(step), device);
     report.data_wait_s += std::chrono::duration<double>(std::chrono::steady_clock::now() - t_wait).count();
     for (auto& group : opt.param_groups()) static_cast<torch::optim::AdamWOptions&>(group.options()).lr(learningRate(o, step));
     opt.zero_grad();
@@ -414,17 +459,17 @@ TrainReport trainModel(const TrainOptions& o) {
     report.final_loss = loss;
     const double ips = images / std::max(1e-9, elapsed());
     metrics << step + 1 << "," << loss << "," << l.embedding.item<double>() << "," << l.segmentation.item<double>() << "," << l.centre.item<double>()
-            << "," << l.size.item<double>() << "," << learningRate(o, step) << "," << ips << ",,,,,\n";
+            << "," << l.size.item<double>() << "," << learningRate(o, step) << "," << ips << ",,,,,,\n" << std::flush;  // readable while it runs (tail -f)
     bar.advance();
     const bool last = step + 1 == o.steps;
     if (((step + 1) % o.validate_every == 0 || last) && !val_images.empty()) {
-      const ValidationResult v = validate(net, *val, val_images, val_phi, o);
-      metrics << step + 1 << ",,,,,,,," << v.mask_iou << "," << v.median << "," << v.under5 << "," << v.under10 << "," << v.gps << "\n";
+      const ValidationResult v = validate(net, *val, val_images, val_phi, o, device);
+      metrics << step + 1 << ",,,,,,,," << v.mask_iou << "," << v.median << "," << v.mean << "," << v.under5 << "," << v.under10 << "," << v.gps << "\n";
       metrics.flush();
       report.val_mask_iou = v.mask_iou, report.val_median_geodesic_error = v.median, report.val_under_5 = v.under5, report.val_under_10 = v.under10, report.val_gps = v.gps;
       if (!o.quiet)
-        std::fprintf(stderr, "\n  step %lld: loss %.4f, val mask IoU %.3f, geodesic error median %.3f of the diameter, %.1f%% under 5%%, %.1f%% under 10%%, GPS %.3f (%lld points)\n",
-                     (long long)(step + 1), smoothed, v.mask_iou, v.median, 100 * v.under5, 100 * v.under10, v.gps, (long long)v.points);
+        std::fprintf(stderr, "\n  step %lld: loss %.4f, val mask IoU %.3f, geodesic error median %.3f (mean %.3f) of the diameter, %.1f%% under 5%%, %.1f%% under 10%%, GPS %.3f (%lld points)\n",
+                     (long long)(step + 1), smoothed, v.mask_iou, v.median, v.mean, 100 * v.under5, 100 * v.under10, v.gps, (long long)v.points);
       drawCurves(o.run_dir);
     }
     if ((step + 1) % o.checkpoint_every == 0 && !last) saveCheckpoint(o.run_dir, net, opt, step + 1);
@@ -456,7 +501,7 @@ void exportModel(const ExportOptions& e) {
   mc.objects = int(objects.size());
   CseNet net(mc);
   torch::serialize::InputArchive archive;
-  archive.load_from((e.run_dir / "checkpoint.pt").string());
+  archive.load_from((e.run_dir / "checkpoint.pt").string(), torch::kCPU);  // also a checkpoint written on a GPU
   net->load(archive);
   net->eval();
   torch::NoGradGuard no_grad;

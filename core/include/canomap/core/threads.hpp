@@ -19,4 +19,10 @@ class ScopedBlasThreads {
   int previous_ = -1;
 };
 
+// Keeps freed buffers up to 32 MiB in the process instead of returning them to the kernel.
+// libtorch allocates every intermediate tensor anew; glibc serves the large ones with fresh
+// mmap'd (or re-grown) pages, so every training step paid a page fault per 4 KiB of them:
+// `canomap train` on armadillo ran 32 steps in 30 s before and 90 after (2 cores).
+void keepLargeAllocations();
+
 }  // namespace canomap

@@ -12,7 +12,11 @@
 namespace canomap {
 
 struct TrainOptions {
-  std::vector<std::filesystem::path> datasets;  // made by canomap generate, or detectron2-style CSE COCO
+  std::vector<std::filesystem::path> datasets;  // made by canomap generate, or detectron2-style CSE COCO files (*.json)
+  // For COCO inputs: the bundles their ref_model names refer to ("NAME=OBJ/" renames, "OBJ/" keeps
+  // the bundle's name), and the folder their file_names are relative to (default: the JSON's).
+  std::vector<std::string> coco_bundles;
+  std::filesystem::path coco_image_root;
   std::filesystem::path run_dir;
   std::string config = "small";               // small | resnet50-fpn
   std::filesystem::path init_weights;         // resnet50-fpn: ImageNet weights a user converted (torch::save archive)
@@ -34,6 +38,7 @@ struct TrainOptions {
   double sigma_g_fraction = 0.05;  // geodesic temperature as a fraction of the object's diameter
   double weight_embedding = 1.0, weight_segmentation = 1.0, weight_centre = 1.0, weight_size = 0.1;
   int dense_points = 128;        // pixels per instance sampled from the dense vertex maps (0: keypoints only)
+  int loss_vertices = 4096;      // vertices per step in the embedding loss's softmax (a seeded uniform sample; 0: all)
   int embedding_dim = 16;
   // Augmentation.
   double flip_probability = 0.5;    // through the symmetry map; off for objects without one
