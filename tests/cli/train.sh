@@ -14,7 +14,7 @@ fail() { echo "FAIL: $*" >&2; exit 1; }
 TRAIN=("$CANOMAP" train data --steps 30 --batch 4 --input 160x120 --validate-every 15 --seed 5 -j 1 --loader-threads 1 -q)
 
 "${TRAIN[@]}" -o full > full.log
-"${TRAIN[@]}" -o halves --stop-after 15 > half1.log
+"${TRAIN[@]}" -o halves --stop-after 10 > half1.log
 "${TRAIN[@]}" -o halves --resume > half2.log
 "$CANOMAP" export full -o full.cmap --onnx full.onnx > /dev/null
 [ -s full.onnx ] || fail "no ONNX file"
@@ -96,7 +96,11 @@ COCO_TRAIN=("$CANOMAP" train coco.json --bundle duck --image-root "$scene" --ste
   fail "COCO input trains differently: $(sed -n 2p coco_run/metrics.csv) vs $(sed -n 2p native_run/metrics.csv)"
 echo "detectron2-style COCO input: first losses identical to the canomap dataset's"
 
-head -c 8 full/curves.png | od -An -c | grep -q "P   N   G" || fail "curves.png is not a PNG"
+for png in full/curves.png full/val_canonical_map.png; do
+  head -c 8 $png | od -An -c | grep -q "P   N   G" || fail "$png is not a PNG"
+done
+# A run stopped early (--stop-after) is scored at the step it stopped.
+grep -q "^10,,,,,,,," halves/metrics.csv || fail "no validation at the --stop-after step"
 [ -s full/config.json ] || fail "no config.json"
 
 expect_error() {  # CODE PATTERN command...

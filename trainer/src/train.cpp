@@ -229,8 +229,51 @@ struct ValidationResult {
   int64_t points = 0;
 };
 
+// Canonical positions scaled to the object's box, as RGB: the colours of val_canonical_map.png.
+std::vector<float> vertexColours(const ObjectData& obj) {
+  const Eigen::Vector3d lo = obj.canonical.colwise().minCoeff(), hi = obj.canonical.colwise().maxCoeff();
+  std::vector<float> rgb(size_t(obj.canonical.rows()) * 3);
+  for (Eigen::Index i = 0; i < obj.canonical.rows(); ++i)
+    for (int c = 0; c < 3; ++c) rgb[size_t(i) * 3 + c] = float((obj.canonical(i, c) - lo[c]) / std::max(1e-12, hi[c] - lo[c]));
+  return rgb;
+}
+
+CanonicalMapRow overlayRow(const Sample& sample, const torch::Tensor& pred_class, const torch::Tensor& embedding, const std::vector<torch::Tensor>& E,
+                           const TrainingSet& set, const TrainOptions& o) {
+  static const float kMean[3] = {0.485f, 0.456f, 0.406f}, kStd[3] = {0.229f, 0.224f, 0.225f};  // as in makeSample
+  CanonicalMapRow row;
+  row.width = o.input_width, row.height = o.input_height;
+  row.image = sample.image;
+  const size_t plane = size_t(row.width) * size_t(row.height);
+  for (int c = 0; c < 3; ++c)
+    for (size_t i = 0; i < plane; ++i) row.image[size_t(c) * plane + i] = row.image[size_t(c) * plane + i] * kStd[c] + kMean[c];
+  row.map_height = int(pred_class.size(0)), row.map_width = int(pred_class.size(1));
+  row.predicted_rgb.assign(size_t(row.map_width) * size_t(row.map_height) * 3, -1.f);
+  const auto cls = pred_class.contiguous();
+  const auto e = embedding.permute({1, 2, 0}).reshape({-1, embedding.size(0)});
+  const auto e_unit = e / e.norm(2, 1, true).clamp_min(1e-6);
+  std::vector<std::vector<float>> colours;
+  for (const auto& obj : set.objects) colours.push_back(vertexColours(*obj));
+  for (size_t obj = 0; obj < set.objects.size(); ++obj) {
+    const auto cells = cls.view(-1).eq(int64_t(obj) + 1).nonzero().view(-1);
+    if (cells.numel() == 0) continue;
+    const auto vertex = torch::mm(e_unit.index_select(0, cells.to(e_unit.device())), E[obj].t()).argmax(1).cpu();
+    for (int64_t i = 0; i < cells.numel(); ++i)
+      for (int c = 0; c < 3; ++c) row.predicted_rgb[size_t(cells[i].item<int64_t>()) * 3 + c] = colours[obj][size_t(vertex[i].item<int64_t>()) * 3 + c];
+  }
+  for (size_t k = 0; k < sample.points.size(); ++k) {
+    const std::vector<float>& c = colours[size_t(sample.point_object[k])];
+    row.points.emplace_back(sample.points[k].x, sample.points[k].y);
+    const size_t v = size_t(sample.points[k].vertex) * 3;
+    row.point_rgb.push_back({c[v], c[v + 1], c[v + 2]});
+  }
+  return row;
+}
+
+// Scores the held-out images; the first `overlays` of them also go into `rows` for
+// val_canonical_map.png.
 ValidationResult validate(CseNet& net, const TrainingSet& set, const std::vector<size_t>& images, const std::vector<torch::Tensor>& phi,
-                          const TrainOptions& o, const torch::Device& device) {
+                          const TrainOptions& o, const torch::Device& device, std::vector<CanonicalMapRow>* rows = nullptr, size_t overlays = 4) {
   torch::NoGradGuard no_grad;
   net->eval();
   AugmentOptions aug;
@@ -245,9 +288,11 @@ ValidationResult validate(CseNet& net, const TrainingSet& set, const std::vector
     for (size_t k = start; k < std::min(images.size(), start + 8); ++k) samples.push_back(makeSample(set.images[images[k]], set, aug, 0));
     const Batch b = toDevice(collate(samples, o.input_width, o.input_height, int(set.objects.size())), device);
     const auto out = net->split(net->forward(b.images));
-    const auto pred_fg = out.segmentation.argmax(1).ne(0), gt_fg = b.segmentation.ne(0);
+    const auto pred_class = out.segmentation.argmax(1);
+    const auto pred_fg = pred_class.ne(0), gt_fg = b.segmentation.ne(0);
     inter += (pred_fg & gt_fg).sum().item<double>();
     uni += (pred_fg | gt_fg).sum().item<double>();
+    for (size_t k = 0; rows && start + k < overlays && k < samples.size(); ++k) rows->push_back(overlayRow(samples[k], pred_class[int64_t(k)].cpu(), out.embedding[int64_t(k)], E, set, o));
     if (b.point_xy.size(0) == 0) continue;
     const auto e = samplePoints(out.embedding, b.point_batch, b.point_xy, o.input_width, o.input_height);
     const auto e_unit = e / e.norm(2, 1, true).clamp_min(1e-6);
@@ -442,6 +487,20 @@ TrainReport trainModel(const TrainOptions& o) {
   int64_t step = start_step;
   std::ofstream metrics(o.run_dir / "metrics.csv", std::ios::app);
   auto elapsed = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(); };
+  int64_t validated_at = -1;
+  auto runValidation = [&](int64_t at_step) {
+    std::vector<CanonicalMapRow> overlay_rows;
+    const ValidationResult v = validate(net, *val, val_images, val_phi, o, device, &overlay_rows);
+    plotCanonicalMaps(o.run_dir / "val_canonical_map.png", overlay_rows);
+    metrics << at_step << ",,,,,,,," << v.mask_iou << "," << v.median << "," << v.mean << "," << v.under5 << "," << v.under10 << "," << v.gps << "\n";
+    metrics.flush();
+    report.val_mask_iou = v.mask_iou, report.val_median_geodesic_error = v.median, report.val_under_5 = v.under5, report.val_under_10 = v.under10, report.val_gps = v.gps;
+    if (!o.quiet)
+      std::fprintf(stderr, "\n  step %lld: loss %.4f, val mask IoU %.3f, geodesic error median %.3f (mean %.3f) of the diameter, %.1f%% under 5%%, %.1f%% under 10%%, GPS %.3f (%lld points)\n",
+                   (long long)at_step, smoothed, v.mask_iou, v.median, v.mean, 100 * v.under5, 100 * v.under10, v.gps, (long long)v.points);
+    drawCurves(o.run_dir);
+    validated_at = at_step;
+  };
   for (; step < o.steps; ++step) {
     if (interruptRequested() || (o.minutes > 0 && elapsed() > 60 * o.minutes) || (o.stop_after > 0 && step - start_step >= o.stop_after)) break;
     const auto t_wait = std::chrono::steady_clock::now();
@@ -462,19 +521,12 @@ TrainReport trainModel(const TrainOptions& o) {
             << "," << l.size.item<double>() << "," << learningRate(o, step) << "," << ips << ",,,,,,\n" << std::flush;  // readable while it runs (tail -f)
     bar.advance();
     const bool last = step + 1 == o.steps;
-    if (((step + 1) % o.validate_every == 0 || last) && !val_images.empty()) {
-      const ValidationResult v = validate(net, *val, val_images, val_phi, o, device);
-      metrics << step + 1 << ",,,,,,,," << v.mask_iou << "," << v.median << "," << v.mean << "," << v.under5 << "," << v.under10 << "," << v.gps << "\n";
-      metrics.flush();
-      report.val_mask_iou = v.mask_iou, report.val_median_geodesic_error = v.median, report.val_under_5 = v.under5, report.val_under_10 = v.under10, report.val_gps = v.gps;
-      if (!o.quiet)
-        std::fprintf(stderr, "\n  step %lld: loss %.4f, val mask IoU %.3f, geodesic error median %.3f (mean %.3f) of the diameter, %.1f%% under 5%%, %.1f%% under 10%%, GPS %.3f (%lld points)\n",
-                     (long long)(step + 1), smoothed, v.mask_iou, v.median, v.mean, 100 * v.under5, 100 * v.under10, v.gps, (long long)v.points);
-      drawCurves(o.run_dir);
-    }
+    if (((step + 1) % o.validate_every == 0 || last) && !val_images.empty()) runValidation(step + 1);
     if ((step + 1) % o.checkpoint_every == 0 && !last) saveCheckpoint(o.run_dir, net, opt, step + 1);
   }
   bar.finish();
+  // Stopped early (--minutes, --stop-after): the checkpoint's model is scored too.
+  if (step > start_step && validated_at != step && !val_images.empty() && !interruptRequested()) runValidation(step);
   metrics.flush();
   saveCheckpoint(o.run_dir, net, opt, step);
   drawCurves(o.run_dir);
