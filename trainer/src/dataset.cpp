@@ -45,7 +45,11 @@ std::shared_ptr<ObjectData> loadObjectData(const fs::path& bundle) {
   if (phi_info.shape.size() != 2 || phi_info.shape[0] != o->vertices)
     throw InputError(bundle / "lbo_basis.npy", "shape", "expected [" + std::to_string(o->vertices) + ", K]");
   o->K = int(phi_info.shape[1]);
-  if (fs::exists(bundle / "symmetry.npy")) o->symmetry = readNpy<int32_t>(bundle / "symmetry.npy");
+  if (fs::exists(bundle / "symmetry.npy")) {
+    o->symmetry = readNpy<int32_t>(bundle / "symmetry.npy");
+    o->symmetry_residual = info.object("symmetry").number("quality_residual_over_diameter");
+    o->flippable = true;
+  }
   o->geodesics = std::make_shared<MappedNpy>(MappedNpy::open(bundle / "geodesics.npy"));
   if (o->geodesics->info().dtype != DType::Float16 || o->geodesics->info().shape != std::vector<int64_t>{o->vertices, o->vertices})
     throw InputError(bundle / "geodesics.npy", "shape", "expected [N, N] float16 with N = " + std::to_string(o->vertices));
@@ -253,9 +257,9 @@ Sample makeSample(const ImageRecord& r, const TrainingSet& set, const AugmentOpt
       for (int x = 0; x < bgr.cols; ++x)
         if (m[size_t(y) * bgr.cols + x]) labels.at<uint8_t>(y, x) = uint8_t(i + 1);
   }
-  // Flip only when every object in the image has a symmetry map.
+  // Flip only when every object in the image has a symmetry map good enough to relabel through.
   bool can_flip = o.augment;
-  for (const auto& inst : r.instances) can_flip = can_flip && !set.objects[size_t(inst.object)]->symmetry.empty();
+  for (const auto& inst : r.instances) can_flip = can_flip && set.objects[size_t(inst.object)]->flippable;
   const bool flip = can_flip && uniform(0, 1) < o.flip_probability;
 
   // Affine map input image -> network input: scale, translate (and mirror).

@@ -23,6 +23,8 @@ struct ObjectData {
   int K = 0;
   std::vector<float> phi;          // [N, K] row-major (lbo_basis.npy)
   std::vector<int32_t> symmetry;   // [N] mirror vertex, empty when the bundle has none
+  double symmetry_residual = 0;    // mean mirror residual / diameter (object.json)
+  bool flippable = false;          // flips may relabel through `symmetry` (see TrainOptions::flip_max_residual)
   std::shared_ptr<MappedNpy> geodesics;  // [N, N] float16 metres
   Vertices canonical;              // canonical.ply (for export)
   Faces faces;

@@ -334,7 +334,7 @@ json configJson(const TrainOptions& o, const TrainingSet& set) {
           {"seed", o.seed}, {"steps", o.steps}, {"lr", o.lr}, {"weight_decay", o.weight_decay}, {"warmup_steps", o.warmup_steps},
           {"grad_clip", o.grad_clip}, {"sigma_e", o.sigma_e}, {"sigma_g_fraction", o.sigma_g_fraction},
           {"weights", {{"embedding", o.weight_embedding}, {"segmentation", o.weight_segmentation}, {"centre", o.weight_centre}, {"size", o.weight_size}}},
-          {"dense_points", o.dense_points}, {"loss_vertices", o.loss_vertices}, {"objects", objects}, {"datasets", datasets}};
+          {"dense_points", o.dense_points}, {"loss_vertices", o.loss_vertices}, {"flip", o.flip_probability}, {"flip_max_residual", o.flip_max_residual}, {"objects", objects}, {"datasets", datasets}};
 }
 
 double learningRate(const TrainOptions& o, int64_t step) {
@@ -410,6 +410,13 @@ TrainReport trainModel(const TrainOptions& o) {
     coco.bundles.emplace_back(eq == std::string::npos ? "" : b.substr(0, eq), eq == std::string::npos ? b : b.substr(eq + 1));
   }
   TrainingSet set = loadTrainingSet(o.datasets, {}, coco);
+  for (auto& obj : set.objects) {
+    if (!obj->flippable || obj->symmetry_residual <= o.flip_max_residual || o.flip_probability == 0) continue;
+    obj->flippable = false;
+    if (!o.quiet)
+      std::fprintf(stderr, "train: no flips for %s: its mirror symmetry's mean residual is %.1f%% of the diameter (over --flip-max-residual %.1f%%)\n",
+                   obj->name.c_str(), 100 * obj->symmetry_residual, 100 * o.flip_max_residual);
+  }
   std::vector<size_t> train_images, val_images;
   TrainingSet val_set;
   const TrainingSet* val = &set;

@@ -42,6 +42,9 @@ struct TrainOptions {
   int embedding_dim = 16;
   // Augmentation.
   double flip_probability = 0.5;    // through the symmetry map; off for objects without one
+  // Flips relabel through the symmetry map, whose mean residual is then label noise: no flips
+  // for objects whose residual (object.json) exceeds this fraction of the diameter.
+  double flip_max_residual = 0.02;
   double scale_min = 0.75, scale_max = 1.3;
   double color_jitter = 0.3, blur_probability = 0.2, noise_sigma = 0.02;
 
