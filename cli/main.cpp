@@ -139,7 +139,7 @@ int main(int argc, char** argv) {
   train->add_option("--sigma-e", tr.sigma_e, "Embedding temperature of the soft embedding loss")->check(CLI::PositiveNumber)->capture_default_str();
   train->add_option("--sigma-g", tr.sigma_g_fraction, "Geodesic temperature, as a fraction of the object's diameter")->check(CLI::PositiveNumber)->capture_default_str();
   train->add_option("--flip", tr.flip_probability, "Probability of a horizontal flip (through the symmetry map; 0 for asymmetric objects)")->check(CLI::Range(0.0, 1.0))->capture_default_str();
-  train->add_option("--flip-max-residual", tr.flip_max_residual, "No flips for objects whose symmetry residual (object.json) exceeds this fraction of the diameter")->check(CLI::Range(0.0, 1.0))->capture_default_str();
+  train->add_option("--flip-max-residual", tr.flip_max_residual, "No flips for objects whose mirror residual (nearest vertex to each reflected vertex) exceeds this fraction of the diameter")->check(CLI::Range(0.0, 1.0))->capture_default_str();
   train->add_option("--stop-after", tr.stop_after, "Stop (with a checkpoint) after this many steps of this invocation: training in slices")->check(CLI::PositiveNumber);
   train->add_flag("--resume", tr.resume, "Continue the run in the output folder exactly where it stopped");
   train->add_flag("-q,--quiet", tr.quiet, "No progress output");

@@ -100,7 +100,7 @@ TEST(Augmentation, FlipMirrorsTheImageAndMapsVerticesThroughTheSymmetry) {
   auto obj = std::make_shared<ObjectData>();
   obj->name = "thing";
   obj->vertices = 4;
-  obj->symmetry = {1, 0, 3, 2};
+  obj->symmetry = obj->flip_map = {1, 0, 3, 2};
   obj->flippable = true;
   set.objects.push_back(obj);
   ImageRecord r;
@@ -129,7 +129,7 @@ TEST(Augmentation, FlipMirrorsTheImageAndMapsVerticesThroughTheSymmetry) {
   for (size_t i = 0; i < plain.points.size(); ++i) {
     EXPECT_NEAR(flipped.points[i].x, 63.0f - plain.points[i].x, 1e-4);
     EXPECT_NEAR(flipped.points[i].y, plain.points[i].y, 1e-4);
-    EXPECT_EQ(flipped.points[i].vertex, obj->symmetry[size_t(plain.points[i].vertex)]);
+    EXPECT_EQ(flipped.points[i].vertex, obj->flip_map[size_t(plain.points[i].vertex)]);
   }
   double worst = 0;
   for (int c = 0; c < 3; ++c)

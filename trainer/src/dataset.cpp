@@ -10,6 +10,7 @@
 #include "canomap/core/coco_rle.hpp"
 #include "canomap/core/error.hpp"
 #include "canomap/core/image.hpp"
+#include "canomap/core/kdtree.hpp"
 #include "canomap/core/json_fields.hpp"
 #include "canomap/core/mesh_io.hpp"
 
@@ -45,17 +46,32 @@ std::shared_ptr<ObjectData> loadObjectData(const fs::path& bundle) {
   if (phi_info.shape.size() != 2 || phi_info.shape[0] != o->vertices)
     throw InputError(bundle / "lbo_basis.npy", "shape", "expected [" + std::to_string(o->vertices) + ", K]");
   o->K = int(phi_info.shape[1]);
-  if (fs::exists(bundle / "symmetry.npy")) {
-    o->symmetry = readNpy<int32_t>(bundle / "symmetry.npy");
-    o->symmetry_residual = info.object("symmetry").number("quality_residual_over_diameter");
-    o->flippable = true;
-  }
+  if (fs::exists(bundle / "symmetry.npy")) o->symmetry = readNpy<int32_t>(bundle / "symmetry.npy");
   o->geodesics = std::make_shared<MappedNpy>(MappedNpy::open(bundle / "geodesics.npy"));
   if (o->geodesics->info().dtype != DType::Float16 || o->geodesics->info().shape != std::vector<int64_t>{o->vertices, o->vertices})
     throw InputError(bundle / "geodesics.npy", "shape", "expected [N, N] float16 with N = " + std::to_string(o->vertices));
   const TriangleMesh canonical = readPly(bundle / "canonical.ply");
   o->canonical = canonical.vertices;
   o->faces = canonical.faces;
+  if (!o->symmetry.empty()) {
+    JsonFields sym = info.object("symmetry");
+    const std::string axis_name = sym.string("plane_normal_axis");
+    const int axis = axis_name == "x" ? 0 : axis_name == "y" ? 1 : axis_name == "z" ? 2 : -1;
+    if (axis < 0) throw InputError(info_file, "symmetry.plane_normal_axis", "expected x, y or z, got " + axis_name);
+    const double centre = sym.numbers("plane_point", 3)[size_t(axis)];
+    const PointKdTree tree(o->canonical);
+    o->flip_map.resize(size_t(o->vertices));
+    double residual = 0;
+    for (int64_t i = 0; i < o->vertices; ++i) {
+      Eigen::Vector3d r = o->canonical.row(i).transpose();
+      r[axis] = 2 * centre - r[axis];
+      double d2 = 0;
+      o->flip_map[size_t(i)] = tree.nearest(r, &d2);
+      residual += std::sqrt(d2);
+    }
+    o->flip_residual = residual / double(std::max<int64_t>(1, o->vertices)) / o->diameter_m;
+    o->flippable = true;
+  }
   return o;
 }
 
@@ -357,7 +373,7 @@ Sample makeSample(const ImageRecord& r, const TrainingSet& set, const AugmentOpt
     auto [u, v] = map(x, y);
     if (u < 0 || v < 0 || u > W - 1 || v > H - 1) return;
     const ObjectData& obj = *set.objects[size_t(object)];
-    out.points.push_back({u, v, flip ? obj.symmetry[size_t(vertex)] : vertex});
+    out.points.push_back({u, v, flip ? obj.flip_map[size_t(vertex)] : vertex});
     out.point_object.push_back(object);
   };
   for (const auto& inst : r.instances)

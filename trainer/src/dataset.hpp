@@ -22,9 +22,14 @@ struct ObjectData {
   int64_t vertices = 0;
   int K = 0;
   std::vector<float> phi;          // [N, K] row-major (lbo_basis.npy)
-  std::vector<int32_t> symmetry;   // [N] mirror vertex, empty when the bundle has none
-  double symmetry_residual = 0;    // mean mirror residual / diameter (object.json)
-  bool flippable = false;          // flips may relabel through `symmetry` (see TrainOptions::flip_max_residual)
+  std::vector<int32_t> symmetry;   // [N] the bundle's mirror involution (exported), empty when it has none
+  // Labels of horizontally flipped samples: the vertex nearest to each vertex's reflection across
+  // the bundle's mirror plane. Not an involution, but closer than one: a perfect matching must
+  // pair far-apart vertices where the two sides' triangulations differ (duck: 2.0% vs 5.8% of the
+  // diameter, armadillo: 1.5% vs 4.7%).
+  std::vector<int32_t> flip_map;
+  double flip_residual = 0;        // mean |reflect(v) - v_flip_map| / diameter
+  bool flippable = false;          // flips allowed (see TrainOptions::flip_max_residual)
   std::shared_ptr<MappedNpy> geodesics;  // [N, N] float16 metres
   Vertices canonical;              // canonical.ply (for export)
   Faces faces;

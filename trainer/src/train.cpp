@@ -411,11 +411,11 @@ TrainReport trainModel(const TrainOptions& o) {
   }
   TrainingSet set = loadTrainingSet(o.datasets, {}, coco);
   for (auto& obj : set.objects) {
-    if (!obj->flippable || obj->symmetry_residual <= o.flip_max_residual || o.flip_probability == 0) continue;
+    if (!obj->flippable || obj->flip_residual <= o.flip_max_residual || o.flip_probability == 0) continue;
     obj->flippable = false;
     if (!o.quiet)
-      std::fprintf(stderr, "train: no flips for %s: its mirror symmetry's mean residual is %.1f%% of the diameter (over --flip-max-residual %.1f%%)\n",
-                   obj->name.c_str(), 100 * obj->symmetry_residual, 100 * o.flip_max_residual);
+      std::fprintf(stderr, "train: no flips for %s: its mirror's mean residual is %.1f%% of the diameter (over --flip-max-residual %.1f%%)\n",
+                   obj->name.c_str(), 100 * obj->flip_residual, 100 * o.flip_max_residual);
   }
   std::vector<size_t> train_images, val_images;
   TrainingSet val_set;

@@ -41,10 +41,11 @@ struct TrainOptions {
   int loss_vertices = 4096;      // vertices per step in the embedding loss's softmax (a seeded uniform sample; 0: all)
   int embedding_dim = 16;
   // Augmentation.
-  double flip_probability = 0.5;    // through the symmetry map; off for objects without one
-  // Flips relabel through the symmetry map, whose mean residual is then label noise: no flips
-  // for objects whose residual (object.json) exceeds this fraction of the diameter.
-  double flip_max_residual = 0.02;
+  double flip_probability = 0.5;    // through the mirror plane; off for objects without a symmetry
+  // Flipped samples are relabelled with the nearest vertex to each vertex's reflection, whose
+  // mean distance is then label noise: no flips for objects where it exceeds this fraction of
+  // the diameter (duck 2.0%, armadillo 1.5%).
+  double flip_max_residual = 0.03;
   double scale_min = 0.75, scale_max = 1.3;
   double color_jitter = 0.3, blur_probability = 0.2, noise_sigma = 0.02;
 
