@@ -118,5 +118,7 @@ expect_error 1 "ref_model.*unknown mesh duck.*--bundle" "$CANOMAP" train coco.js
 "$PYTHON" -c "import json; c = json.load(open('coco.json')); del c['annotations'][1]['dp_vertex'][3]; json.dump(c, open('coco_bad.json', 'w'))"
 expect_error 1 "coco_bad.json: annotations\[id [0-9]*\].dp_x: dp_x, dp_y and dp_vertex differ" "$CANOMAP" train coco_bad.json --bundle duck --image-root "$scene" -o bad5 --steps 1 -q
 expect_error 1 "file_name.*no such file" "$CANOMAP" train coco.json --bundle duck -o bad6 --steps 1 -q
-for d in bad1 bad2 bad3 bad4 bad5 bad6; do [ ! -e $d ] || fail "$d/ left behind"; done
+"$PYTHON" -c "import json; c = json.load(open('coco.json')); c['annotations'][0]['bbox'] = 'wide'; json.dump(c, open('coco_type.json', 'w'))"
+expect_error 1 "coco_type.json: .*json.exception" "$CANOMAP" train coco_type.json --bundle duck --image-root "$scene" -o bad7 --steps 1 -q
+for d in bad1 bad2 bad3 bad4 bad5 bad6 bad7; do [ ! -e $d ] || fail "$d/ left behind"; done
 echo "train.sh: OK"

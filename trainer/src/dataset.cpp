@@ -150,8 +150,6 @@ std::string maskAsRle(const json& a, const fs::path& coco_file, int width, int h
   return encodeCocoRle(mask, width, height);
 }
 
-}  // namespace
-
 InstanceLabel parseCseAnnotation(const json& a, const fs::path& coco_file, const TrainingSet& set, int width, int height) {
   for (const char* key : {"dp_x", "dp_y", "dp_vertex", "ref_model", "bbox"})
     if (!a.contains(key)) throw InputError(coco_file, annotationField(a, key), "missing (not a CSE annotation)");
@@ -203,6 +201,8 @@ void appendCocoDataset(const fs::path& coco_file, const fs::path& image_root, Tr
   }
 }
 
+}  // namespace
+
 TrainingSet loadTrainingSet(const std::vector<fs::path>& datasets, std::vector<std::shared_ptr<ObjectData>> objects, const CocoInput& coco) {
   TrainingSet set;
   set.objects = std::move(objects);
@@ -214,7 +214,11 @@ TrainingSet loadTrainingSet(const std::vector<fs::path>& datasets, std::vector<s
   }
   for (const fs::path& data : datasets) {
     if (data.extension() == ".json") {
-      appendCocoDataset(data, coco.image_root.empty() ? data.parent_path() : coco.image_root, set);
+      try {
+        appendCocoDataset(data, coco.image_root.empty() ? data.parent_path() : coco.image_root, set);
+      } catch (const nlohmann::json::exception& e) {  // a field of the wrong type or missing
+        throw InputError(data, "", e.what());
+      }
       continue;
     }
     const fs::path objects_file = data / "canomap" / "objects.json";
@@ -328,11 +332,10 @@ Sample makeSample(const ImageRecord& r, const TrainingSet& set, const AugmentOpt
   }
   const int W = o.width, H = o.height;
   out.image.resize(size_t(3) * W * H);
-  static const float kMean[3] = {0.485f, 0.456f, 0.406f}, kStd[3] = {0.229f, 0.224f, 0.225f};  // ImageNet statistics
   for (int y = 0; y < H; ++y) {
     const cv::Vec3f* row = rgb.ptr<cv::Vec3f>(y);
     for (int x = 0; x < W; ++x)
-      for (int c = 0; c < 3; ++c) out.image[(size_t(c) * H + y) * W + x] = (std::clamp(row[x][c], 0.f, 1.f) - kMean[c]) / kStd[c];
+      for (int c = 0; c < 3; ++c) out.image[(size_t(c) * H + y) * W + x] = (std::clamp(row[x][c], 0.f, 1.f) - kImageMean[c]) / kImageStd[c];
   }
 
   // Targets at stride 4.

@@ -94,6 +94,8 @@ struct AugmentOptions {
 };
 
 constexpr int kStride = 4;  // output maps are at 1/4 of the input resolution
+// Network input = (RGB in [0, 1] - mean) / std, per channel (ImageNet's statistics).
+constexpr float kImageMean[3] = {0.485f, 0.456f, 0.406f}, kImageStd[3] = {0.229f, 0.224f, 0.225f};
 
 struct Sample {
   std::vector<float> image;        // [3, H, W], normalized RGB

@@ -166,7 +166,6 @@ torch::Tensor geodesicRows(const ObjectData& obj, const torch::Tensor& vertices,
   const int64_t P = vertices.size(0), n = columns.empty() ? obj.vertices : int64_t(columns.size());
   auto rows = torch::empty({P, n});
   const auto* v = vertices.data_ptr<int64_t>();
-  std::vector<float> full(columns.empty() ? 0 : size_t(obj.vertices));
   for (int64_t i = 0; i < P; ++i) {
     float* out = rows[i].data_ptr<float>();
     if (columns.empty()) {
@@ -240,13 +239,12 @@ std::vector<float> vertexColours(const ObjectData& obj) {
 
 CanonicalMapRow overlayRow(const Sample& sample, const torch::Tensor& pred_class, const torch::Tensor& embedding, const std::vector<torch::Tensor>& E,
                            const TrainingSet& set, const TrainOptions& o) {
-  static const float kMean[3] = {0.485f, 0.456f, 0.406f}, kStd[3] = {0.229f, 0.224f, 0.225f};  // as in makeSample
   CanonicalMapRow row;
   row.width = o.input_width, row.height = o.input_height;
   row.image = sample.image;
   const size_t plane = size_t(row.width) * size_t(row.height);
   for (int c = 0; c < 3; ++c)
-    for (size_t i = 0; i < plane; ++i) row.image[size_t(c) * plane + i] = row.image[size_t(c) * plane + i] * kStd[c] + kMean[c];
+    for (size_t i = 0; i < plane; ++i) row.image[size_t(c) * plane + i] = row.image[size_t(c) * plane + i] * kImageStd[c] + kImageMean[c];
   row.map_height = int(pred_class.size(0)), row.map_width = int(pred_class.size(1));
   row.predicted_rgb.assign(size_t(row.map_width) * size_t(row.map_height) * 3, -1.f);
   const auto cls = pred_class.contiguous();
