@@ -175,7 +175,7 @@ def make_step(net, opt, phi, geodesics, sigma_g, W, H, B, loss_vertices, seed=0)
         E = phi[cols] * s @ net.A
         E = E / E.norm(dim=1, keepdim=True).clamp_min(1e-6)
         logp = torch.log_softmax(-(2 - 2 * e @ E.t()) / 0.1, 1)
-        G = torch.from_numpy(geodesics[b["v"].numpy()][:, cols.numpy()].astype(np.float32))
+        G = torch.from_numpy(np.ascontiguousarray(geodesics[b["v"].numpy()][:, cols.numpy()], dtype=np.float32))
         q = torch.softmax(-G / sigma_g, 1)
         loss = loss - (q * logp).sum(1).mean()
         opt.zero_grad()
