@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# The whole pipeline on the bundled default object, at small scale: the stages that exist so far.
+# The whole pipeline on the bundled default object, at small scale: the stages that exist so far
+# (prepare, generate, annotate, train, export).
 set -euo pipefail
 BUILD=${1:-build}
 cd "$(dirname "$0")/.."
@@ -12,11 +13,19 @@ echo
 echo "== canomap info $OUT/duck --verify"
 "$BUILD/cli/canomap" info "$OUT/duck" --verify
 echo
-echo "== canomap generate $OUT/duck -o $OUT/data -n 4 (tabletop, 320x240)"
+echo "== canomap generate $OUT/duck -o $OUT/data -n 8 (tabletop, 320x240)"
 rm -rf "$OUT/data"
-"$BUILD/cli/canomap" generate "$OUT/duck" -o "$OUT/data" -n 4 --resolution 320x240 --seed 1
+"$BUILD/cli/canomap" generate "$OUT/duck" -o "$OUT/data" -n 8 --resolution 320x240 --seed 1
 echo
 echo "== canomap annotate $OUT/data --check"
 "$BUILD/cli/canomap" annotate "$OUT/data" --check
 echo
+echo "== canomap train $OUT/data -o $OUT/run --steps 40 (a demonstration: a useful model needs ~1,000 frames and an hour)"
+rm -rf "$OUT/run"
+"$BUILD/cli/canomap" train "$OUT/data" -o "$OUT/run" --steps 40 --batch 4 --validate-every 20
+echo
+echo "== canomap export $OUT/run -o $OUT/duck.cmap --onnx $OUT/duck.onnx"
+"$BUILD/cli/canomap" export "$OUT/run" -o "$OUT/duck.cmap" --onnx "$OUT/duck.onnx"
+echo
 echo "images: $OUT/data/train_pbr/000000/rgb/, masks: mask_visib/, canonical vertices: canomap/vertex/"
+echo "training: $OUT/run/curves.png, $OUT/run/val_canonical_map.png; model: $OUT/duck.cmap, $OUT/duck.onnx"
