@@ -101,7 +101,6 @@ TEST(Augmentation, FlipMirrorsTheImageAndMapsVerticesThroughTheSymmetry) {
   obj->name = "thing";
   obj->vertices = 4;
   obj->symmetry = obj->flip_map = {1, 0, 3, 2};
-  obj->flippable = true;
   set.objects.push_back(obj);
   ImageRecord r;
   r.image = dir / "im.png";

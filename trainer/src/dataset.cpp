@@ -70,7 +70,6 @@ std::shared_ptr<ObjectData> loadObjectData(const fs::path& bundle) {
       residual += std::sqrt(d2);
     }
     o->flip_residual = residual / double(std::max<int64_t>(1, o->vertices)) / o->diameter_m;
-    o->flippable = true;
   }
   return o;
 }
@@ -177,27 +176,45 @@ InstanceLabel parseCseAnnotation(const json& a, const fs::path& coco_file, const
   return l;
 }
 
-void appendCocoDataset(const fs::path& coco_file, const fs::path& image_root, TrainingSet& set) {
-  const json coco = readJsonFile(coco_file);
-  if (!coco.is_object() || !coco.contains("images") || !coco.contains("annotations"))
-    throw InputError(coco_file, "", "not a COCO file (needs images and annotations)");
-  std::map<int, size_t> by_id;
-  for (const json& im : coco.at("images")) {
-    ImageRecord r;
-    r.image = image_root / im.at("file_name").get<std::string>();
-    r.width = im.at("width").get<int>();
-    r.height = im.at("height").get<int>();
-    if (!fs::exists(r.image)) throw InputError(coco_file, "images[id " + std::to_string(im.at("id").get<int>()) + "].file_name", "no such file " + r.image.string());
-    by_id[im.at("id").get<int>()] = set.images.size();
-    set.images.push_back(std::move(r));
-  }
-  for (const json& a : coco.at("annotations")) {
-    if (a.value("iscrowd", 0) || a.value("ignore", false)) continue;
-    if (!a.contains("dp_vertex")) continue;  // a plain COCO instance without CSE labels
-    auto it = by_id.find(a.at("image_id").get<int>());
-    if (it == by_id.end()) throw InputError(coco_file, annotationField(a, "image_id"), "no such image");
-    ImageRecord& image = set.images[it->second];
-    image.instances.push_back(parseCseAnnotation(a, coco_file, set, image.width, image.height));
+// Appends the images and CSE instances of one COCO file. canomap's own scene files
+// (`canomap_scene`) name each image's dense vertex and instance maps by its id, and every
+// annotation in them must carry the CSE fields; in other files, crowd regions and instances
+// without CSE labels are skipped and images are checked to exist.
+void appendCocoFile(const fs::path& coco_file, const fs::path& image_root, bool canomap_scene, TrainingSet& set) {
+  try {
+    const json coco = readJsonFile(coco_file);
+    if (!coco.is_object() || !coco.contains("images") || !coco.contains("annotations"))
+      throw InputError(coco_file, "", "not a COCO file (needs images and annotations)");
+    std::map<int, size_t> by_id;
+    for (const json& im : coco.at("images")) {
+      ImageRecord r;
+      const int id = im.at("id").get<int>();
+      r.image = image_root / im.at("file_name").get<std::string>();
+      r.width = im.at("width").get<int>();
+      r.height = im.at("height").get<int>();
+      if (canomap_scene) {
+        char stem[16];
+        std::snprintf(stem, sizeof stem, "%06d", id);
+        if (fs::exists(image_root / "canomap" / "vertex" / (std::string(stem) + ".exr"))) {
+          r.vertex_map = image_root / "canomap" / "vertex" / (std::string(stem) + ".exr");
+          r.instance_map = image_root / "canomap" / "instance" / (std::string(stem) + ".png");
+        }
+      } else if (!fs::exists(r.image)) {
+        throw InputError(coco_file, "images[id " + std::to_string(id) + "].file_name", "no such file " + r.image.string());
+      }
+      by_id[id] = set.images.size();
+      set.images.push_back(std::move(r));
+    }
+    for (const json& a : coco.at("annotations")) {
+      if (a.value("ignore", false)) continue;
+      if (!canomap_scene && (a.value("iscrowd", 0) || !a.contains("dp_vertex"))) continue;  // crowd, or plain COCO
+      auto it = by_id.find(a.at("image_id").get<int>());
+      if (it == by_id.end()) throw InputError(coco_file, annotationField(a, "image_id"), "no such image");
+      ImageRecord& image = set.images[it->second];
+      image.instances.push_back(parseCseAnnotation(a, coco_file, set, image.width, image.height));
+    }
+  } catch (const nlohmann::json::exception& e) {  // a field of the wrong type or missing
+    throw InputError(coco_file, "", e.what());
   }
 }
 
@@ -214,11 +231,7 @@ TrainingSet loadTrainingSet(const std::vector<fs::path>& datasets, std::vector<s
   }
   for (const fs::path& data : datasets) {
     if (data.extension() == ".json") {
-      try {
-        appendCocoDataset(data, coco.image_root.empty() ? data.parent_path() : coco.image_root, set);
-      } catch (const nlohmann::json::exception& e) {  // a field of the wrong type or missing
-        throw InputError(data, "", e.what());
-      }
+      appendCocoFile(data, coco.image_root.empty() ? data.parent_path() : coco.image_root, false, set);
       continue;
     }
     const fs::path objects_file = data / "canomap" / "objects.json";
@@ -234,32 +247,7 @@ TrainingSet loadTrainingSet(const std::vector<fs::path>& datasets, std::vector<s
     for (const auto& e : fs::directory_iterator(split_dir))
       if (e.is_directory()) scenes.push_back(e.path());
     std::sort(scenes.begin(), scenes.end());
-    for (const fs::path& scene : scenes) {
-      const fs::path coco_file = scene / "scene_gt_coco.json";
-      const json coco = readJsonFile(coco_file);
-      std::map<int, size_t> by_id;
-      for (const json& im : coco.at("images")) {
-        ImageRecord r;
-        r.image = scene / im.at("file_name").get<std::string>();
-        r.width = im.at("width").get<int>();
-        r.height = im.at("height").get<int>();
-        char stem[16];
-        std::snprintf(stem, sizeof stem, "%06d", im.at("id").get<int>());
-        if (fs::exists(scene / "canomap" / "vertex" / (std::string(stem) + ".exr"))) {
-          r.vertex_map = scene / "canomap" / "vertex" / (std::string(stem) + ".exr");
-          r.instance_map = scene / "canomap" / "instance" / (std::string(stem) + ".png");
-        }
-        by_id[im.at("id").get<int>()] = set.images.size();
-        set.images.push_back(std::move(r));
-      }
-      for (const json& a : coco.at("annotations")) {
-        if (a.value("ignore", false)) continue;
-        auto it = by_id.find(a.at("image_id").get<int>());
-        if (it == by_id.end()) throw InputError(coco_file, "annotations.image_id", "no such image");
-        ImageRecord& image = set.images[it->second];
-        image.instances.push_back(parseCseAnnotation(a, coco_file, set, image.width, image.height));
-      }
-    }
+    for (const fs::path& scene : scenes) appendCocoFile(scene / "scene_gt_coco.json", scene, true, set);
   }
   return set;
 }
@@ -279,7 +267,10 @@ Sample makeSample(const ImageRecord& r, const TrainingSet& set, const AugmentOpt
   }
   // Flip only when every object in the image has a symmetry map good enough to relabel through.
   bool can_flip = o.augment;
-  for (const auto& inst : r.instances) can_flip = can_flip && set.objects[size_t(inst.object)]->flippable;
+  for (const auto& inst : r.instances) {
+    const ObjectData& obj = *set.objects[size_t(inst.object)];
+    can_flip = can_flip && !obj.flip_map.empty() && obj.flip_residual <= o.flip_max_residual;
+  }
   const bool flip = can_flip && uniform(0, 1) < o.flip_probability;
 
   // Affine map input image -> network input: scale, translate (and mirror).

@@ -29,7 +29,6 @@ struct ObjectData {
   // diameter, armadillo: 1.5% vs 4.7%).
   std::vector<int32_t> flip_map;
   double flip_residual = 0;        // mean |reflect(v) - v_flip_map| / diameter
-  bool flippable = false;          // flips allowed (see TrainOptions::flip_max_residual)
   std::shared_ptr<MappedNpy> geodesics;  // [N, N] float16 metres
   Vertices canonical;              // canonical.ply (for export)
   Faces faces;
@@ -88,6 +87,7 @@ struct AugmentOptions {
   int width = 320, height = 240;  // network input
   bool augment = true;            // false: scale to fit, centred, no flip or photometric changes
   double flip_probability = 0.5;
+  double flip_max_residual = 0.03;  // objects whose flip_residual exceeds it are not flipped
   double scale_min = 0.75, scale_max = 1.3;
   double color_jitter = 0.3, blur_probability = 0.2, noise_sigma = 0.02;
   int dense_points = 128;

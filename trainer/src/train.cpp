@@ -237,8 +237,9 @@ std::vector<float> vertexColours(const ObjectData& obj) {
   return rgb;
 }
 
+// `colours`: vertexColours of each object.
 CanonicalMapRow overlayRow(const Sample& sample, const torch::Tensor& pred_class, const torch::Tensor& embedding, const std::vector<torch::Tensor>& E,
-                           const TrainingSet& set, const TrainOptions& o) {
+                           const std::vector<std::vector<float>>& colours, const TrainOptions& o) {
   CanonicalMapRow row;
   row.width = o.input_width, row.height = o.input_height;
   row.image = sample.image;
@@ -250,9 +251,7 @@ CanonicalMapRow overlayRow(const Sample& sample, const torch::Tensor& pred_class
   const auto cls = pred_class.contiguous();
   const auto e = embedding.permute({1, 2, 0}).reshape({-1, embedding.size(0)});
   const auto e_unit = e / e.norm(2, 1, true).clamp_min(1e-6);
-  std::vector<std::vector<float>> colours;
-  for (const auto& obj : set.objects) colours.push_back(vertexColours(*obj));
-  for (size_t obj = 0; obj < set.objects.size(); ++obj) {
+  for (size_t obj = 0; obj < colours.size(); ++obj) {
     const auto cells = cls.view(-1).eq(int64_t(obj) + 1).nonzero().view(-1);
     if (cells.numel() == 0) continue;
     const auto vertex = torch::mm(e_unit.index_select(0, cells.to(e_unit.device())), E[obj].t()).argmax(1).cpu();
@@ -279,6 +278,7 @@ ValidationResult validate(CseNet& net, const TrainingSet& set, const std::vector
   std::vector<torch::Tensor> E;
   for (size_t obj = 0; obj < set.objects.size(); ++obj) E.push_back(net->vertexEmbeddings(int(obj), phi[obj]));
   double inter = 0, uni = 0;
+  std::vector<std::vector<float>> colours;  // vertex colours, made for the first overlay row
   std::vector<double> errors;  // geodesic error / diameter
   double gps = 0;
   for (size_t start = 0; start < images.size(); start += 8) {
@@ -290,7 +290,11 @@ ValidationResult validate(CseNet& net, const TrainingSet& set, const std::vector
     const auto pred_fg = pred_class.ne(0), gt_fg = b.segmentation.ne(0);
     inter += (pred_fg & gt_fg).sum().item<double>();
     uni += (pred_fg | gt_fg).sum().item<double>();
-    for (size_t k = 0; rows && start + k < overlays && k < samples.size(); ++k) rows->push_back(overlayRow(samples[k], pred_class[int64_t(k)].cpu(), out.embedding[int64_t(k)], E, set, o));
+    for (size_t k = 0; rows && start + k < overlays && k < samples.size(); ++k) {
+      if (colours.empty())
+        for (const auto& obj : set.objects) colours.push_back(vertexColours(*obj));
+      rows->push_back(overlayRow(samples[k], pred_class[int64_t(k)].cpu(), out.embedding[int64_t(k)], E, colours, o));
+    }
     if (b.point_xy.size(0) == 0) continue;
     const auto e = samplePoints(out.embedding, b.point_batch, b.point_xy, o.input_width, o.input_height);
     const auto e_unit = e / e.norm(2, 1, true).clamp_min(1e-6);
@@ -408,12 +412,10 @@ TrainReport trainModel(const TrainOptions& o) {
     coco.bundles.emplace_back(eq == std::string::npos ? "" : b.substr(0, eq), eq == std::string::npos ? b : b.substr(eq + 1));
   }
   TrainingSet set = loadTrainingSet(o.datasets, {}, coco);
-  for (auto& obj : set.objects) {
-    if (!obj->flippable || obj->flip_residual <= o.flip_max_residual || o.flip_probability == 0) continue;
-    obj->flippable = false;
-    if (!o.quiet)
-      std::fprintf(stderr, "train: no flips for %s: its mirror's mean residual is %.1f%% of the diameter (over --flip-max-residual %.1f%%)\n",
-                   obj->name.c_str(), 100 * obj->flip_residual, 100 * o.flip_max_residual);
+  for (const auto& obj : set.objects) {
+    if (o.quiet || obj->flip_map.empty() || obj->flip_residual <= o.flip_max_residual || o.flip_probability == 0) continue;
+    std::fprintf(stderr, "train: no flips for %s: its mirror's mean residual is %.1f%% of the diameter (over --flip-max-residual %.1f%%)\n",
+                 obj->name.c_str(), 100 * obj->flip_residual, 100 * o.flip_max_residual);
   }
   std::vector<size_t> train_images, val_images;
   TrainingSet val_set;
@@ -476,7 +478,7 @@ TrainReport trainModel(const TrainOptions& o) {
 
   AugmentOptions aug;
   aug.width = o.input_width, aug.height = o.input_height;
-  aug.flip_probability = o.flip_probability, aug.scale_min = o.scale_min, aug.scale_max = o.scale_max;
+  aug.flip_probability = o.flip_probability, aug.flip_max_residual = o.flip_max_residual, aug.scale_min = o.scale_min, aug.scale_max = o.scale_max;
   aug.color_jitter = o.color_jitter, aug.blur_probability = o.blur_probability, aug.noise_sigma = o.noise_sigma, aug.dense_points = o.dense_points;
   Loader loader(set, train_images, aug, o.batch, o.seed, start_step, o.loader_threads, 2);
 
