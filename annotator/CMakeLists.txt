@@ -16,4 +16,4 @@ add_library(canomap_annotator
 target_include_directories(canomap_annotator PUBLIC include PRIVATE src)
 target_link_libraries(canomap_annotator
   PUBLIC canomap_core
-  PRIVATE CGAL::CGAL embree canomap_cholmod BLAS::BLAS nlohmann_json::nlohmann_json TBB::tbb Threads::Threads)
+  PRIVATE CGAL::CGAL embree canomap_cholmod BLAS::BLAS LAPACK::LAPACK nlohmann_json::nlohmann_json TBB::tbb Threads::Threads)

@@ -1,13 +1,15 @@
 // `prepare` step by step on one mesh, with the numbers issue #2 asks for: a per-step breakdown,
 // the eigensolve against SciPy's eigsh on the same matrices (run by run_prepare_bench.sh in the
 // same run), and geodesic throughput in sources/s.
-// Usage: prepare_bench MESH OUT_DIR [K=256] [MAX_VERTICES=25000] [THREADS=0]
+// Usage: prepare_bench MESH OUT_DIR [K=256] [MAX_VERTICES=25000] [THREADS=0] [STEPS=all|eigensolve]
+// (eigensolve: our block solver only, no Spectra, geodesics or symmetry, to time solver changes)
 #include <unsupported/Eigen/SparseExtra>
 
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <string>
 
 #include "../annotator/src/steps.hpp"
 #include "canomap/annotator/geodesics.hpp"
@@ -24,14 +26,15 @@ double since(Clock::time_point t) { return std::chrono::duration<double>(Clock::
 
 int main(int argc, char** argv) {
   if (argc < 3) {
-    std::fprintf(stderr, "usage: %s MESH OUT_DIR [K] [MAX_VERTICES] [THREADS]\n", argv[0]);
+    std::fprintf(stderr, "usage: %s MESH OUT_DIR [K] [MAX_VERTICES] [THREADS] [all|eigensolve]\n", argv[0]);
     return 2;
   }
   const std::filesystem::path out = argv[2];
   std::filesystem::create_directories(out);
   const int k = argc > 3 ? std::atoi(argv[3]) : 256;
   const int64_t max_vertices = argc > 4 ? std::atoll(argv[4]) : 25000;
-  const int threads = argc > 5 ? std::atoi(argv[5]) : canomap::defaultThreadCount();
+  const int threads = argc > 5 && std::atoi(argv[5]) > 0 ? std::atoi(argv[5]) : canomap::defaultThreadCount();
+  const bool eigensolve_only = argc > 6 && std::string(argv[6]) == "eigensolve";
 
   auto t = Clock::now();
   canomap::TriangleMesh scan = canomap::loadMesh(argv[1]);
@@ -55,7 +58,7 @@ int main(int argc, char** argv) {
 
   canomap::LboOptions lbo_options;
   lbo_options.eigenpairs = k;
-  {  // Spectra's Lanczos on the same problem, for the record
+  if (!eigensolve_only) {  // Spectra's Lanczos on the same problem, for the record
     canomap::LboOptions spectra = lbo_options;
     spectra.solver = canomap::EigenSolverKind::Spectra;
     const auto t0 = Clock::now();
@@ -67,6 +70,10 @@ int main(int argc, char** argv) {
   const double t_eigen = since(t);
   canomap::writeNpy(out / "eigenvalues.npy", canomap::DType::Float64, {k}, lbo.eigenvalues.data());
   std::ofstream(out / "shift.txt") << lbo.shift << "\n";
+  if (eigensolve_only) {
+    std::printf("eigensolve %.2f s (%s, %d restarts)\neigensolve_seconds %.3f\n", t_eigen, lbo.solver.c_str(), lbo.iterations, t_eigen);
+    return 0;
+  }
 
   canomap::MappedNpy geodesics = canomap::MappedNpy::create(out / "geodesics.npy", canomap::DType::Float16, {n, n});
   std::vector<uint8_t> done;

@@ -7,7 +7,7 @@ PACKAGES=(
   # toolchain
   cmake g++ make pkg-config
   # numerics and geometry
-  libeigen3-dev libspectra-dev libsuitesparse-dev libblas-dev libopenblas0-pthread
+  libeigen3-dev libspectra-dev libsuitesparse-dev libblas-dev liblapack-dev libopenblas0-pthread
   libcgal-dev libgmp-dev libmpfr-dev libboost-dev libnanoflann-dev libtbb-dev
   # mesh, image and file I/O (openimageio-tools: OpenImageIO's CMake config lists its binaries)
   libassimp-dev libtinygltf-dev libstb-dev nlohmann-json3-dev libssl-dev

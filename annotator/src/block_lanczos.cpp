@@ -3,19 +3,25 @@
 #include <Eigen/CholmodSupport>
 #include <Eigen/Dense>
 #include <algorithm>
+#include <cmath>
+#include <limits>
 #include <numeric>
 #include <random>
+#include <string>
+#include <vector>
 
 #include "canomap/core/error.hpp"
 
 extern "C" void dgemm_(const char* transa, const char* transb, const int* m, const int* n, const int* k, const double* alpha,
                        const double* a, const int* lda, const double* b, const int* ldb, const double* beta, double* c,
                        const int* ldc);
+extern "C" void dsyevr_(const char* jobz, const char* range, const char* uplo, const int* n, double* a, const int* lda, const double* vl,
+                        const double* vu, const int* il, const int* iu, const double* abstol, int* m, double* w, double* z, const int* ldz,
+                        int* isuppz, double* work, const int* lwork, int* iwork, const int* liwork, int* info);
 
 namespace canomap::detail {
 
 namespace {
-
 using Matrix = Eigen::MatrixXd;
 
 // C = alpha * op(A) * op(B) + beta * C through the system BLAS (OpenBLAS: multi-threaded).
@@ -64,15 +70,27 @@ void orthonormalizeBlock(Matrix& w, const Eigen::VectorXd& mass, std::mt19937& r
   }
 }
 
-// W -= V (V^T M W), twice (classical Gram-Schmidt: twice is enough), then M-orthonormal.
-void orthogonalizeAgainst(const Eigen::Ref<const Matrix>& v, Matrix& w, const Eigen::VectorXd& mass, std::mt19937& rng) {
-  for (int pass = 0; pass < 2; ++pass) {
-    const Matrix mw = mass.asDiagonal() * w;
-    Matrix h(v.cols(), w.cols());
-    gemm(true, false, 1.0, v, mw, 0.0, h);
-    gemm(false, false, -1.0, v, h, 1.0, w);
-  }
-  orthonormalizeBlock(w, mass, rng);
+// The eigenpairs il..iu (1-based, ascending) of the symmetric matrix a, by LAPACK's MRRR
+// (dsyevr): the wanted quarter of a 512 x 512 projected matrix in a fraction of the time of a
+// full decomposition.
+void symmetricEigenRange(Matrix& a, int il, int iu, Eigen::VectorXd& values, Matrix& vectors) {
+  const int n = static_cast<int>(a.rows()), lda = n, count = iu - il + 1;
+  values.resize(n);
+  vectors.resize(n, count);
+  Eigen::VectorXi support(2 * count);
+  int found = 0, info = 0, lwork = -1, liwork = -1, iwork_query = 0;
+  double work_query = 0, vl = 0, vu = 0, abstol = 0;
+  const char jobz = 'V', range = 'I', uplo = 'L';
+  dsyevr_(&jobz, &range, &uplo, &n, a.data(), &lda, &vl, &vu, &il, &iu, &abstol, &found, values.data(), vectors.data(), &n, support.data(),
+          &work_query, &lwork, &iwork_query, &liwork, &info);
+  lwork = static_cast<int>(work_query);
+  liwork = iwork_query;
+  std::vector<double> work(static_cast<size_t>(lwork));
+  std::vector<int> iwork(static_cast<size_t>(liwork));
+  dsyevr_(&jobz, &range, &uplo, &n, a.data(), &lda, &vl, &vu, &il, &iu, &abstol, &found, values.data(), vectors.data(), &n, support.data(),
+          work.data(), &lwork, iwork.data(), &liwork, &info);
+  if (info != 0 || found != count) throw Error("Laplace-Beltrami: LAPACK dsyevr failed (info " + std::to_string(info) + ")");
+  values.conservativeResize(count);
 }
 
 }  // namespace
@@ -81,8 +99,9 @@ BlockKrylovResult lowestEigenpairs(const Eigen::SparseMatrix<double>& L, const E
                                    const BlockKrylovOptions& options) {
   // Krylov-Schur with blocks on the shift-invert operator Op = (L - sigma M)^-1 M, self-adjoint
   // in the M inner product: its largest eigenvalues theta = 1 / (lambda - sigma) are the wanted
-  // lowest lambda. Op's images of the basis (Z) are kept, so that the projected matrix
-  // T = V^T M Op V is exact and a thick restart keeps the Krylov relation.
+  // lowest lambda. The projected matrix T = V^T M Op V is assembled from the Gram-Schmidt
+  // coefficients (Op V_c = V h + Q R), so Op's images of the basis need not be kept: forming
+  // T = V^T M Z and Z S explicitly was 40% of the time on armadillo (25K vertices, K = 256).
   const Eigen::Index n = L.rows();
   const int b = std::max(1, std::min(options.block_size, k));
   // Basis of about 2K vectors (ARPACK's and Spectra's default), K + b kept at a restart. Larger
@@ -100,7 +119,8 @@ BlockKrylovResult lowestEigenpairs(const Eigen::SparseMatrix<double>& L, const E
   BlockKrylovResult result;
   std::mt19937 rng(12345);
   std::normal_distribution<double> normal;
-  Matrix v(n, m_max + b), z(n, m_max);
+  Matrix v(n, m_max + b);
+  Matrix t = Matrix::Zero(m_max + b, m_max);  // T's column block c: the coefficients of Op V_c
   {
     Matrix start(n, b);
     for (Eigen::Index j = 0; j < b; ++j)
@@ -108,40 +128,61 @@ BlockKrylovResult lowestEigenpairs(const Eigen::SparseMatrix<double>& L, const E
     orthonormalizeBlock(start, mass, rng);
     v.leftCols(b) = start;
   }
-  Eigen::Index nv = b;  // columns of V; Z holds Op of all but the last block
+  Eigen::Index nv = b;  // columns of V; T holds the coefficients of all but the last block
   const Eigen::VectorXd inv_mass = mass.cwiseInverse();
 
   for (result.restarts = 0; result.restarts <= options.max_restarts; ++result.restarts) {
-    while (nv <= m_max) {  // Z gets Op of block nv - b; V gets block nv
-      Matrix w = solver.solve(mass.asDiagonal() * v.middleCols(nv - b, b));
-      z.middleCols(nv - b, b) = w;
-      orthogonalizeAgainst(v.leftCols(nv), w, mass, rng);
-      v.middleCols(nv, b) = w;
+    while (nv <= m_max) {  // expand block c = nv - b: V gets block nv
+      const Eigen::Index c = nv - b;
+      Matrix w = solver.solve(mass.asDiagonal() * v.middleCols(c, b));
+      const auto basis = v.leftCols(nv);
+      Matrix h = Matrix::Zero(nv, b), pass_h(nv, b);
+      for (int pass = 0; pass < 2; ++pass) {  // classical Gram-Schmidt, twice (twice is enough)
+        const Matrix mw = mass.asDiagonal() * w;
+        gemm(true, false, 1.0, basis, mw, 0.0, pass_h);
+        gemm(false, false, -1.0, basis, pass_h, 1.0, w);
+        h += pass_h;
+      }
+      Matrix q = w;
+      orthonormalizeBlock(q, mass, rng);
+      Matrix r(b, b);
+      const Matrix mw_final = mass.asDiagonal() * w;
+      gemm(true, false, 1.0, q, mw_final, 0.0, r);
+      t.block(0, c, nv, b) = h;
+      t.block(nv, c, b, b) = r;
+      v.middleCols(nv, b) = q;
       nv += b;
     }
     const Eigen::Index m = nv - b;
-    const auto basis = v.leftCols(m);
-    const Matrix mz = mass.asDiagonal() * z.leftCols(m);
-    Matrix t(m, m);
-    gemm(true, false, 1.0, basis, mz, 0.0, t);
-    t = 0.5 * (t + t.transpose()).eval();
-    Eigen::SelfAdjointEigenSolver<Matrix> es(t);  // ascending theta: the wanted ones are last
+    Matrix tm = 0.5 * (t.topLeftCorner(m, m) + t.topLeftCorner(m, m).transpose());
+    Eigen::VectorXd theta_ascending;
+    Matrix s_ascending;
+    symmetricEigenRange(tm, int(m - keep + 1), int(m), theta_ascending, s_ascending);
     Matrix s(m, keep);
-    for (Eigen::Index j = 0; j < keep; ++j) s.col(j) = es.eigenvectors().col(m - 1 - j);
-    Matrix y(n, keep);
-    gemm(false, false, 1.0, basis, s, 0.0, y);
-
-    // Converged when the explicit residuals |L y - lambda M y|_{M^-1} of all k are small.
-    const Matrix ly = L * y.leftCols(k);
-    Eigen::VectorXd lambda(k);
-    double worst = 0;
-    for (int j = 0; j < k; ++j) {
-      lambda[j] = y.col(j).dot(ly.col(j));  // Rayleigh quotient (y is M-normalised)
-      const Eigen::VectorXd r = ly.col(j) - lambda[j] * mass.cwiseProduct(y.col(j));
-      worst = std::max(worst, std::sqrt(r.cwiseAbs2().dot(inv_mass)));
+    Eigen::VectorXd theta(keep);
+    for (Eigen::Index j = 0; j < keep; ++j) {  // largest theta (lowest lambda) first
+      s.col(j) = s_ascending.col(keep - 1 - j);
+      theta[j] = theta_ascending[keep - 1 - j];
     }
-    worst /= std::max(std::abs(lambda.maxCoeff()), 1e-300);
-    result.max_residual = worst;
+    Matrix y(n, keep);
+    gemm(false, false, 1.0, v.leftCols(m), s, 0.0, y);
+
+    // The Krylov-Schur residuals |Op y - theta y|_M = |R_last s_last| cost nothing; the explicit
+    // check (L Y is a sparse product with K right-hand sides) runs once they are small. On
+    // armadillo the explicit residual was 50-90 times the estimate at every restart.
+    const Matrix coupling = t.block(m, m - b, b, b) * s.bottomRows(b);  // R_last S_last
+    double estimate = 0;
+    for (int j = 0; j < k; ++j) estimate = std::max(estimate, coupling.col(j).norm() / std::abs(theta[j]));
+    double worst = std::numeric_limits<double>::infinity();
+    Eigen::VectorXd lambda;
+    if (estimate <= options.tolerance || result.restarts % 4 == 3 || result.restarts == options.max_restarts) {
+      // Converged when the explicit residuals |L y - lambda M y|_{M^-1} of all k are small.
+      Matrix ly = L * y.leftCols(k);
+      lambda = (y.leftCols(k).array() * ly.array()).colwise().sum().transpose();  // Rayleigh quotients (y is M-normalised)
+      ly -= mass.asDiagonal() * y.leftCols(k) * lambda.asDiagonal();
+      worst = std::sqrt((ly.array().square().colwise() * inv_mass.array()).colwise().sum().maxCoeff()) / std::max(std::abs(lambda.maxCoeff()), 1e-300);
+    }
+    if (std::isfinite(worst)) result.max_residual = worst;
     if (worst <= options.tolerance) {
       // Ritz values come in theta order; sort by lambda (ascending) to be safe.
       std::vector<int> order(k);
@@ -155,13 +196,14 @@ BlockKrylovResult lowestEigenpairs(const Eigen::SparseMatrix<double>& L, const E
       }
       return result;
     }
-    // Thick restart: the kept Ritz vectors, their images, then the last block (orthogonal to all).
-    Matrix zy(n, keep);
-    gemm(false, false, 1.0, z.leftCols(m), s, 0.0, zy);
+    // Thick restart: Op Y = Y Theta + V_tail (R_last S_last), with V_tail the last block,
+    // orthogonal to all of V_m and so to Y.
     const Matrix tail = v.middleCols(m, b);
     v.leftCols(keep) = y;
     v.middleCols(keep, b) = tail;
-    z.leftCols(keep) = zy;
+    t.setZero();
+    t.topLeftCorner(keep, keep).diagonal() = theta;
+    t.block(keep, 0, b, keep) = coupling;
     nv = keep + b;
   }
   throw Error("Laplace-Beltrami: the block eigensolver did not converge (residual " + std::to_string(result.max_residual) + ")");
