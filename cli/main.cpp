@@ -123,13 +123,14 @@ int main(int argc, char** argv) {
   train->add_option("--config", tr.config, "Model: small (CPU) or resnet50-fpn (the paper's backbone)")->check(CLI::IsMember({"small", "resnet50-fpn"}))->capture_default_str();
   train->add_option("--init-weights", tr.init_weights, "resnet50-fpn: backbone weights (a torch::save archive a user converted)")->check(CLI::ExistingFile);
   auto* steps = train->add_option("--steps", tr.steps, "Optimizer steps")->check(CLI::PositiveNumber)->capture_default_str();
-  train->add_option("--minutes", tr.minutes, "Stop (with a checkpoint) after this many minutes")->check(CLI::PositiveNumber);
+  train->add_option("--minutes", tr.minutes, "Training time budget in minutes, across --resume calls: the learning rate anneals by it, and training stops there (with a checkpoint)")->check(CLI::PositiveNumber);
   (void)steps;
   train->add_option("--batch", tr.batch, "Images per step")->check(CLI::Range(1, 1024))->capture_default_str();
   train->add_option("--input", tr_input, "Network input WxH (default 320x240; multiples of 8)");
   train->add_option("--val", tr.val_datasets, "Held-out datasets or COCO files (default: the last 10% of the training images)")->check(CLI::ExistingPath);
   train->add_option("--seed", tr.seed, "Seed of the initialisation, data order and augmentation")->capture_default_str();
   train->add_option("--lr", tr.lr, "Peak learning rate (AdamW, warm-up then cosine)")->check(CLI::PositiveNumber)->capture_default_str();
+  train->add_option("--warmup-steps", tr.warmup_steps, "Steps of linear learning-rate warm-up before the cosine decay")->check(CLI::NonNegativeNumber)->capture_default_str();
   train->add_option("--validate-every", tr.validate_every, "Validation interval in steps")->check(CLI::PositiveNumber)->capture_default_str();
   train->add_option("--checkpoint-every", tr.checkpoint_every, "Checkpoint interval in steps")->check(CLI::PositiveNumber)->capture_default_str();
   train->add_option("--dense-points", tr.dense_points, "Pixels per instance sampled from the dense vertex maps")->check(CLI::NonNegativeNumber)->capture_default_str();

@@ -2,6 +2,7 @@
 
 #include <unistd.h>
 
+#include <algorithm>
 #include <csignal>
 #include <cstdio>
 
@@ -48,8 +49,8 @@ void ProgressBar::advance(int64_t n) {
   if (tty_) {
     if (now - last_draw_ < std::chrono::milliseconds(200) && done < total_) return;
   } else {
-    const int decile = total_ > 0 ? static_cast<int>(10 * done / total_) : 0;
-    if (decile == last_decile_ || done >= total_) return;
+    const int decile = static_cast<int>(10 * fraction(done, std::chrono::duration<double>(now - start_).count()));
+    if (decile == last_decile_ || decile >= 10) return;
     last_decile_ = decile;
   }
   last_draw_ = now;
@@ -66,12 +67,19 @@ void ProgressBar::finish() {
   finished_ = true;
 }
 
+double ProgressBar::fraction(int64_t done, double elapsed_s) const {
+  double f = total_ > 0 ? std::min(1.0, double(done) / double(total_)) : 1.0;
+  if (time_budget_s_ > 0) f = std::max(f, std::min(1.0, elapsed_s / time_budget_s_));
+  return f;
+}
+
 void ProgressBar::draw(bool final_line) {
   const int64_t done = done_.load();
   const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count();
   const double rate = elapsed > 0 ? done / elapsed : 0;
-  const double eta = rate > 0 ? (total_ - done) / rate : -1;
-  const double fraction = total_ > 0 ? std::min(1.0, double(done) / total_) : 1.0;
+  double eta = rate > 0 ? (total_ - done) / rate : -1;
+  if (time_budget_s_ > 0) eta = eta < 0 ? time_budget_s_ - elapsed : std::min(eta, time_budget_s_ - elapsed);
+  const double fraction = this->fraction(done, elapsed);
   constexpr int width = 28;
   std::string bar(width, ' ');
   for (int i = 0; i < static_cast<int>(fraction * width + 0.5); ++i) bar[i] = '#';

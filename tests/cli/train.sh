@@ -3,6 +3,7 @@
 #  - the training loss drops and the validation geodesic error falls (fixed seed);
 #  - two half runs (--stop-after, then --resume) equal one full run bit for bit, single-threaded
 #    (compared through the exported model files);
+#  - a --minutes budget anneals the learning rate by its end and spans --resume calls;
 #  - metrics.csv, curves.png and config.json are written; bad inputs fail with one clear line.
 set -euo pipefail
 CANOMAP=$(realpath "$1") PYTHON=$2 OUT=$(realpath -m "$3")
@@ -15,7 +16,11 @@ TRAIN=("$CANOMAP" train data --steps 30 --batch 4 --input 160x120 --validate-eve
 
 "${TRAIN[@]}" -o full > full.log
 "${TRAIN[@]}" -o halves --stop-after 10 > half1.log
+# As a run killed after its checkpoint at step 10 leaves it: steps 11 and 12 logged, then a torn line.
+printf '11,9,9,9,9,9,0.001,1,,,,,,\n12,9,9,9,9,9,0.001,1,,,,,,\n13,9.' >> halves/metrics.csv
 "${TRAIN[@]}" -o halves --resume > half2.log
+[ "$(awk -F, 'NR > 1 && $2 != "" {print $1}' halves/metrics.csv | sort | uniq -d | wc -l)" -eq 0 ] || fail "metrics.csv repeats steps after a resume"
+grep -q "^11,9,9," halves/metrics.csv && fail "metrics.csv kept the lines logged after the checkpoint"
 "$CANOMAP" export full -o full.cmap --onnx full.onnx > /dev/null
 [ -s full.onnx ] || fail "no ONNX file"
 "$CANOMAP" export halves -o halves.cmap > /dev/null
@@ -58,6 +63,9 @@ print(f"validation at steps 100, 200, 300: geodesic error median {f('val_median_
 for key in ("val_median_ge", "val_mean_ge"):
     assert float(val[-1][key]) < float(val[0][key]), f"the validation geodesic error ({key}) did not fall"
 assert float(val[-1]["val_gps"]) > float(val[0]["val_gps"]), "the validation GPS did not rise"
+# The error up to the duck's mirror is a pointwise minimum with the plain error: never above it.
+print(f"median up to the mirror: {f('val_median_ge_mirror')}")
+assert all(0 <= float(v["val_median_ge_mirror"]) <= float(v["val_median_ge"]) for v in val), "val_median_ge_mirror exceeds val_median_ge"
 PY
 # detectron2-style input: the same scene as a bare COCO file (uncompressed RLE masks; polygons are
 # unit-tested), no canomap extras, images under --image-root: the same first loss as the canomap dataset
@@ -102,6 +110,21 @@ done
 # A run stopped early (--stop-after) is scored at the step it stopped.
 grep -q "^10,,,,,,,," halves/metrics.csv || fail "no validation at the --stop-after step"
 [ -s full/config.json ] || fail "no config.json"
+
+# A time budget (--minutes, 12 s here) anneals the learning rate by the time it ends, and spans
+# --resume calls: resuming a run whose budget is spent does no more steps.
+"$CANOMAP" train data -o timed --steps 100000 --minutes 0.2 --warmup-steps 5 --batch 4 --input 160x120 --validate-every 100000 --seed 5 -j 1 -q > /dev/null
+"$PYTHON" - timed/metrics.csv <<'PY'
+import csv, sys
+rows = [r for r in csv.DictReader(open(sys.argv[1])) if r["loss"]]
+lr = [float(r["lr"]) for r in rows]
+print(f"--minutes 0.2: {len(rows)} steps, learning rate {max(lr):.2e} at its peak, {lr[-1]:.2e} at the last step")
+assert len(rows) > 20, "the timed run made fewer than 20 steps"
+assert lr[-1] < 0.15 * max(lr), "the learning rate did not anneal by the end of the time budget"
+PY
+steps_before=$(grep -c "^[0-9]*,[0-9]" timed/metrics.csv)
+"$CANOMAP" train data -o timed --steps 100000 --minutes 0.2 --warmup-steps 5 --batch 4 --input 160x120 --validate-every 100000 --seed 5 -j 1 -q --resume > /dev/null
+[ "$(grep -c "^[0-9]*,[0-9]" timed/metrics.csv)" -eq "$steps_before" ] || fail "a resumed run trained on past its spent --minutes budget"
 
 expect_error() {  # CODE PATTERN command...
   local code=$1 pattern=$2; shift 2

@@ -4,6 +4,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstring>
 
@@ -26,12 +27,37 @@ uint64_t mixSeed(uint64_t a, uint64_t b) {
   return x ^ (x >> 31);
 }
 
+namespace {
+// float16 -> float by table: without F16C in the baseline ISA, g++ converts _Float16 through
+// libgcc's __extendhfsf2, which was 5% of a training step's cycles (perf, armadillo).
+const std::array<float, 65536>& halfTable() {
+  static const std::array<float, 65536> table = [] {
+    std::array<float, 65536> t{};
+    for (uint32_t i = 0; i < 65536; ++i) {
+      const uint16_t bits = uint16_t(i);
+      _Float16 h;
+      std::memcpy(&h, &bits, 2);
+      t[i] = float(h);
+    }
+    return t;
+  }();
+  return table;
+}
+}  // namespace
+
 void ObjectData::geodesicRow(int32_t a, float* out) const {
-  const _Float16* row = geodesics->as<_Float16>() + size_t(a) * size_t(vertices);
-  for (int64_t k = 0; k < vertices; ++k) out[k] = float(row[k]);
+  const uint16_t* row = geodesics->as<uint16_t>() + size_t(a) * size_t(vertices);
+  const auto& table = halfTable();
+  for (int64_t k = 0; k < vertices; ++k) out[k] = table[row[k]];
 }
 
-float ObjectData::geodesic(int32_t a, int32_t b) const { return float(geodesics->as<_Float16>()[size_t(a) * size_t(vertices) + size_t(b)]); }
+void ObjectData::geodesicRow(int32_t a, const int64_t* columns, int64_t n, float* out) const {
+  const uint16_t* row = geodesics->as<uint16_t>() + size_t(a) * size_t(vertices);
+  const auto& table = halfTable();
+  for (int64_t k = 0; k < n; ++k) out[k] = table[row[columns[k]]];
+}
+
+float ObjectData::geodesic(int32_t a, int32_t b) const { return halfTable()[geodesics->as<uint16_t>()[size_t(a) * size_t(vertices) + size_t(b)]]; }
 
 std::shared_ptr<ObjectData> loadObjectData(const fs::path& bundle) {
   auto o = std::make_shared<ObjectData>();

@@ -34,6 +34,7 @@ struct ObjectData {
   Faces faces;
   // Geodesic row of vertex a (metres) into out[0..N).
   void geodesicRow(int32_t a, float* out) const;
+  void geodesicRow(int32_t a, const int64_t* columns, int64_t n, float* out) const;  // the entries `columns` of row a
   float geodesic(int32_t a, int32_t b) const;
 };
 std::shared_ptr<ObjectData> loadObjectData(const std::filesystem::path& bundle);

@@ -1,6 +1,7 @@
 #include "canomap/trainer/train.hpp"
 
 #include <algorithm>
+#include <charconv>
 #include <chrono>
 #include <cmath>
 #include <condition_variable>
@@ -166,14 +167,13 @@ torch::Tensor geodesicRows(const ObjectData& obj, const torch::Tensor& vertices,
   const int64_t P = vertices.size(0), n = columns.empty() ? obj.vertices : int64_t(columns.size());
   auto rows = torch::empty({P, n});
   const auto* v = vertices.data_ptr<int64_t>();
-  for (int64_t i = 0; i < P; ++i) {
-    float* out = rows[i].data_ptr<float>();
-    if (columns.empty()) {
-      obj.geodesicRow(int32_t(v[i]), out);
-    } else {
-      for (int64_t k = 0; k < n; ++k) out[k] = obj.geodesic(int32_t(v[i]), int32_t(columns[size_t(k)]));
+  float* out = rows.data_ptr<float>();
+  at::parallel_for(0, P, 16, [&](int64_t begin, int64_t end) {
+    for (int64_t i = begin; i < end; ++i) {
+      if (columns.empty()) obj.geodesicRow(int32_t(v[i]), out + i * n);
+      else obj.geodesicRow(int32_t(v[i]), columns.data(), n, out + i * n);
     }
-  }
+  });
   return rows;
 }
 
@@ -225,6 +225,10 @@ Losses computeLosses(CseNet& net, const Batch& b, const TrainingSet& set, const 
 
 struct ValidationResult {
   double mask_iou = 0, median = 0, mean = 0, under5 = 0, under10 = 0, gps = 0;
+  // Up to the mirror symmetry: the error to the nearer of the true vertex and its mirror image
+  // (objects with a symmetry plane; -1 when none has one). A median far below `median` means
+  // the errors are mostly left-right confusions.
+  double median_mirror = -1;
   int64_t points = 0;
 };
 
@@ -280,6 +284,7 @@ ValidationResult validate(CseNet& net, const TrainingSet& set, const std::vector
   double inter = 0, uni = 0;
   std::vector<std::vector<float>> colours;  // vertex colours, made for the first overlay row
   std::vector<double> errors;  // geodesic error / diameter
+  std::vector<double> mirror_errors;
   double gps = 0;
   for (size_t start = 0; start < images.size(); start += 8) {
     std::vector<Sample> samples;
@@ -305,8 +310,11 @@ ValidationResult validate(CseNet& net, const TrainingSet& set, const std::vector
       const auto gt = b.point_vertex.index_select(0, idx).cpu();
       const double d = set.objects[obj]->diameter_m, kappa = 0.15 * d;
       for (int64_t i = 0; i < idx.numel(); ++i) {
-        const double g = set.objects[obj]->geodesic(int32_t(pred[i].item<int64_t>()), int32_t(gt[i].item<int64_t>()));
+        const ObjectData& object = *set.objects[obj];
+        const auto p = int32_t(pred[i].item<int64_t>()), v = int32_t(gt[i].item<int64_t>());
+        const double g = object.geodesic(p, v);
         errors.push_back(g / d);
+        if (!object.flip_map.empty()) mirror_errors.push_back(std::min(g, double(object.geodesic(p, object.flip_map[size_t(v)]))) / d);
         gps += std::exp(-g * g / (2 * kappa * kappa));
       }
     }
@@ -322,6 +330,10 @@ ValidationResult validate(CseNet& net, const TrainingSet& set, const std::vector
     r.under5 = double(std::lower_bound(errors.begin(), errors.end(), 0.05) - errors.begin()) / double(errors.size());
     r.under10 = double(std::lower_bound(errors.begin(), errors.end(), 0.10) - errors.begin()) / double(errors.size());
     r.gps = gps / double(errors.size());
+  }
+  if (!mirror_errors.empty()) {
+    std::nth_element(mirror_errors.begin(), mirror_errors.begin() + long(mirror_errors.size() / 2), mirror_errors.end());
+    r.median_mirror = mirror_errors[mirror_errors.size() / 2];
   }
   return r;
 }
@@ -339,22 +351,43 @@ json configJson(const TrainOptions& o, const TrainingSet& set) {
           {"dense_points", o.dense_points}, {"loss_vertices", o.loss_vertices}, {"flip", o.flip_probability}, {"flip_max_residual", o.flip_max_residual}, {"objects", objects}, {"datasets", datasets}};
 }
 
-double learningRate(const TrainOptions& o, int64_t step) {
+// Linear warm-up, then cosine decay to 5% over the run's progress: the larger of the fraction of
+// --steps done and, under --minutes, the fraction of the time budget spent, so that a run cut
+// short by its budget has still annealed when it stops (the schedule then depends on the speed
+// of the machine, as the step it stops at already did).
+double learningRate(const TrainOptions& o, int64_t step, double time_fraction) {
   if (step < o.warmup_steps) return o.lr * double(step + 1) / double(o.warmup_steps);
-  const double t = double(step - o.warmup_steps) / double(std::max<int64_t>(1, o.steps - o.warmup_steps));
+  const double t = std::max(time_fraction, double(step - o.warmup_steps) / double(std::max<int64_t>(1, o.steps - o.warmup_steps)));
   return o.lr * (0.05 + 0.95 * 0.5 * (1 + std::cos(M_PI * std::min(1.0, t))));
 }
 
-void saveCheckpoint(const fs::path& run, CseNet& net, torch::optim::AdamW& opt, int64_t step) {
+void saveCheckpoint(const fs::path& run, CseNet& net, torch::optim::AdamW& opt, int64_t step, double train_seconds) {
   torch::serialize::OutputArchive archive;
   net->save(archive);
   torch::serialize::OutputArchive opt_archive;
   opt.save(opt_archive);
   archive.write("optimizer", opt_archive);
   archive.write("step", torch::tensor(step));
+  archive.write("train_seconds", torch::tensor(train_seconds, torch::kDouble));
   const fs::path tmp = temporaryPathFor(run / "checkpoint.pt");
   archive.save_to(tmp.string());
   fs::rename(tmp, run / "checkpoint.pt");
+}
+
+// A run interrupted between checkpoints logged steps that its resumption repeats: keep the
+// lines up to the checkpoint's step, so that metrics.csv has each step once.
+void dropMetricsAfter(const fs::path& file, int64_t step) {
+  std::ifstream in(file);
+  std::string line, kept;
+  if (!std::getline(in, line)) return;
+  kept = line + "\n";
+  while (std::getline(in, line)) {
+    long long at = 0;
+    const auto parsed = std::from_chars(line.data(), line.data() + line.size(), at);
+    if (parsed.ec == std::errc() && *parsed.ptr == ',' && at <= step) kept += line + "\n";  // (a torn last line is dropped too)
+  }
+  in.close();
+  writeFileAtomic(file, kept);
 }
 
 void drawCurves(const fs::path& run) {
@@ -390,7 +423,7 @@ void drawCurves(const fs::path& run) {
     return v;
   };
   plotCurves(run / "curves.png", {{"training losses", pick({"loss", "loss_embedding", "loss_segmentation", "loss_centre", "loss_size"})},
-                                  {"validation: geodesic error / diameter (median, mean) and fractions under 5% and 10%", pick({"val_median_ge", "val_mean_ge", "val_under_5", "val_under_10"})},
+                                  {"validation: geodesic error / diameter (median, mean, median up to the mirror) and fractions under 5% and 10%", pick({"val_median_ge", "val_mean_ge", "val_median_ge_mirror", "val_under_5", "val_under_10"})},
                                   {"validation: mask IoU and GPS (kappa = 0.15 diameter)", pick({"val_mask_iou", "val_gps"})}});
 }
 
@@ -440,6 +473,7 @@ TrainReport trainModel(const TrainOptions& o) {
   const json config = configJson(o, set);
   const fs::path config_file = o.run_dir / "config.json";
   int64_t start_step = 0;
+  double prior_seconds = 0;  // training time of the calls before a --resume (the --minutes budget spans them)
   ModelConfig mc;
   mc.arch = o.config;
   mc.objects = int(set.objects.size());
@@ -468,9 +502,12 @@ TrainReport trainModel(const TrainOptions& o) {
     torch::Tensor step;
     archive.read("step", step);
     start_step = step.item<int64_t>();
+    torch::Tensor seconds;
+    if (archive.try_read("train_seconds", seconds)) prior_seconds = seconds.item<double>();
+    dropMetricsAfter(o.run_dir / "metrics.csv", start_step);
   } else {
     writeFileAtomic(config_file, config.dump(2) + "\n");
-    std::ofstream(o.run_dir / "metrics.csv") << "step,loss,loss_embedding,loss_segmentation,loss_centre,loss_size,lr,images_per_s,val_mask_iou,val_median_ge,val_mean_ge,val_under_5,val_under_10,val_gps\n";
+    std::ofstream(o.run_dir / "metrics.csv") << "step,loss,loss_embedding,loss_segmentation,loss_centre,loss_size,lr,images_per_s,val_mask_iou,val_median_ge,val_mean_ge,val_under_5,val_under_10,val_gps,val_median_ge_mirror\n";
   }
   std::vector<torch::Tensor> phi;
   for (const auto& obj : set.objects) phi.push_back(torch::from_blob(obj->phi.data(), {obj->vertices, obj->K}, torch::kFloat).to(device, false, true));
@@ -489,31 +526,38 @@ TrainReport trainModel(const TrainOptions& o) {
   TrainReport report;
   net->train();
   ProgressBar bar("train", o.steps - start_step, "steps", !o.quiet);
+  if (o.minutes > 0) bar.setTimeBudget(std::max(0.0, 60 * o.minutes - prior_seconds));
   const auto t0 = std::chrono::steady_clock::now();
   double smoothed = -1, images = 0;
   int64_t step = start_step;
   std::ofstream metrics(o.run_dir / "metrics.csv", std::ios::app);
   auto elapsed = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(); };
+  auto timeFraction = [&] { return o.minutes > 0 ? (prior_seconds + elapsed()) / (60 * o.minutes) : 0.0; };
   int64_t validated_at = -1;
   auto runValidation = [&](int64_t at_step) {
     std::vector<CanonicalMapRow> overlay_rows;
     const ValidationResult v = validate(net, *val, val_images, val_phi, o, device, &overlay_rows);
     plotCanonicalMaps(o.run_dir / "val_canonical_map.png", overlay_rows);
-    metrics << at_step << ",,,,,,,," << v.mask_iou << "," << v.median << "," << v.mean << "," << v.under5 << "," << v.under10 << "," << v.gps << "\n";
+    metrics << at_step << ",,,,,,,," << v.mask_iou << "," << v.median << "," << v.mean << "," << v.under5 << "," << v.under10 << "," << v.gps << ",";
+    if (v.median_mirror >= 0) metrics << v.median_mirror;
+    metrics << "\n";
     metrics.flush();
     report.val_mask_iou = v.mask_iou, report.val_median_geodesic_error = v.median, report.val_under_5 = v.under5, report.val_under_10 = v.under10, report.val_gps = v.gps;
+    char mirror[48] = "";
+    if (v.median_mirror >= 0) std::snprintf(mirror, sizeof mirror, "; median up to the mirror %.3f", v.median_mirror);
     if (!o.quiet)
-      std::fprintf(stderr, "\n  step %lld: loss %.4f, val mask IoU %.3f, geodesic error median %.3f (mean %.3f) of the diameter, %.1f%% under 5%%, %.1f%% under 10%%, GPS %.3f (%lld points)\n",
-                   (long long)at_step, smoothed, v.mask_iou, v.median, v.mean, 100 * v.under5, 100 * v.under10, v.gps, (long long)v.points);
+      std::fprintf(stderr, "\n  step %lld: loss %.4f, val mask IoU %.3f, geodesic error median %.3f (mean %.3f%s) of the diameter, %.1f%% under 5%%, %.1f%% under 10%%, GPS %.3f (%lld points)\n",
+                   (long long)at_step, smoothed, v.mask_iou, v.median, v.mean, mirror, 100 * v.under5, 100 * v.under10, v.gps, (long long)v.points);
     drawCurves(o.run_dir);
     validated_at = at_step;
   };
   for (; step < o.steps; ++step) {
-    if (interruptRequested() || (o.minutes > 0 && elapsed() > 60 * o.minutes) || (o.stop_after > 0 && step - start_step >= o.stop_after)) break;
+    if (interruptRequested() || timeFraction() >= 1 || (o.stop_after > 0 && step - start_step >= o.stop_after)) break;
     const auto t_wait = std::chrono::steady_clock::now();
     const Batch b = toDevice(loader.get(step), device);
     report.data_wait_s += std::chrono::duration<double>(std::chrono::steady_clock::now() - t_wait).count();
-    for (auto& group : opt.param_groups()) static_cast<torch::optim::AdamWOptions&>(group.options()).lr(learningRate(o, step));
+    const double lr = learningRate(o, step, timeFraction());
+    for (auto& group : opt.param_groups()) static_cast<torch::optim::AdamWOptions&>(group.options()).lr(lr);
     opt.zero_grad();
     const Losses l = computeLosses(net, b, set, phi, o);
     l.total.backward();
@@ -525,17 +569,17 @@ TrainReport trainModel(const TrainOptions& o) {
     report.final_loss = loss;
     const double ips = images / std::max(1e-9, elapsed());
     metrics << step + 1 << "," << loss << "," << l.embedding.item<double>() << "," << l.segmentation.item<double>() << "," << l.centre.item<double>()
-            << "," << l.size.item<double>() << "," << learningRate(o, step) << "," << ips << ",,,,,,\n" << std::flush;  // readable while it runs (tail -f)
+            << "," << l.size.item<double>() << "," << lr << "," << ips << ",,,,,,,\n" << std::flush;  // readable while it runs (tail -f)
     bar.advance();
     const bool last = step + 1 == o.steps;
     if (((step + 1) % o.validate_every == 0 || last) && !val_images.empty()) runValidation(step + 1);
-    if ((step + 1) % o.checkpoint_every == 0 && !last) saveCheckpoint(o.run_dir, net, opt, step + 1);
+    if ((step + 1) % o.checkpoint_every == 0 && !last) saveCheckpoint(o.run_dir, net, opt, step + 1, prior_seconds + elapsed());
   }
   bar.finish();
   // Stopped early (--minutes, --stop-after): the checkpoint's model is scored too.
   if (step > start_step && validated_at != step && !val_images.empty() && !interruptRequested()) runValidation(step);
   metrics.flush();
-  saveCheckpoint(o.run_dir, net, opt, step);
+  saveCheckpoint(o.run_dir, net, opt, step, prior_seconds + elapsed());
   drawCurves(o.run_dir);
   report.steps_done = step;
   report.images_per_s = images / std::max(1e-9, elapsed());

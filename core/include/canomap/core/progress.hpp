@@ -16,14 +16,19 @@ class ProgressBar {
   ~ProgressBar();
   void advance(int64_t n = 1);
   void finish();  // prints the final line (idempotent)
+  // Work that stops at a wall-time budget as well (train --minutes): the bar shows the larger of
+  // the two fractions and the ETA the sooner end.
+  void setTimeBudget(double seconds) { time_budget_s_ = seconds; }
 
  private:
   void draw(bool final_line);
+  double fraction(int64_t done, double elapsed_s) const;
   std::string label_, unit_;
   int64_t total_;
   bool enabled_, tty_, finished_ = false;
   std::atomic<int64_t> done_{0};
   int last_decile_ = -1;
+  double time_budget_s_ = 0;
   std::chrono::steady_clock::time_point start_, last_draw_;
   std::mutex mutex_;
 };

@@ -21,7 +21,7 @@ struct TrainOptions {
   std::string config = "small";               // small | resnet50-fpn
   std::filesystem::path init_weights;         // resnet50-fpn: ImageNet weights a user converted (torch::save archive)
   int64_t steps = 2000;                       // optimizer steps (or stop after `minutes`)
-  double minutes = 0;                         // > 0: stop after this wall time (a checkpoint is written)
+  double minutes = 0;                         // > 0: time budget (across resumes): the schedule anneals by it, then stop
   int batch = 8;
   int input_width = 320, input_height = 240;  // network input; images are scaled and cropped to it
   std::vector<std::filesystem::path> val_datasets;  // held-out data; default: the last 10% of the scenes' frames
