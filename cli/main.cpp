@@ -123,7 +123,7 @@ int main(int argc, char** argv) {
   train->add_option("--config", tr.config, "Model: small (CPU) or resnet50-fpn (the paper's backbone)")->check(CLI::IsMember({"small", "resnet50-fpn"}))->capture_default_str();
   train->add_option("--init-weights", tr.init_weights, "resnet50-fpn: backbone weights (a torch::save archive a user converted)")->check(CLI::ExistingFile);
   auto* steps = train->add_option("--steps", tr.steps, "Optimizer steps")->check(CLI::PositiveNumber)->capture_default_str();
-  train->add_option("--minutes", tr.minutes, "Training time budget in minutes, across --resume calls: the learning rate anneals by it, and training stops there (with a checkpoint)")->check(CLI::PositiveNumber);
+  train->add_option("--minutes", tr.minutes, "Training time budget in minutes, across --resume calls (a resume without it keeps the run's): the learning rate anneals by it, and training stops there (with a checkpoint)")->check(CLI::PositiveNumber);
   (void)steps;
   train->add_option("--batch", tr.batch, "Images per step")->check(CLI::Range(1, 1024))->capture_default_str();
   train->add_option("--input", tr_input, "Network input WxH (default 320x240; multiples of 8)");

@@ -125,6 +125,9 @@ PY
 steps_before=$(grep -c "^[0-9]*,[0-9]" timed/metrics.csv)
 "$CANOMAP" train data -o timed --steps 100000 --minutes 0.2 --warmup-steps 5 --batch 4 --input 160x120 --validate-every 100000 --seed 5 -j 1 -q --resume > /dev/null
 [ "$(grep -c "^[0-9]*,[0-9]" timed/metrics.csv)" -eq "$steps_before" ] || fail "a resumed run trained on past its spent --minutes budget"
+# Resumed without --minutes, the run keeps the budget it was started with (--stop-after bounds a failure).
+"$CANOMAP" train data -o timed --steps 100000 --warmup-steps 5 --batch 4 --input 160x120 --validate-every 100000 --seed 5 -j 1 -q --resume --stop-after 5 > /dev/null
+[ "$(grep -c "^[0-9]*,[0-9]" timed/metrics.csv)" -eq "$steps_before" ] || fail "a run resumed without --minutes forgot its time budget"
 
 expect_error() {  # CODE PATTERN command...
   local code=$1 pattern=$2; shift 2

@@ -361,7 +361,7 @@ double learningRate(const TrainOptions& o, int64_t step, double time_fraction) {
   return o.lr * (0.05 + 0.95 * 0.5 * (1 + std::cos(M_PI * std::min(1.0, t))));
 }
 
-void saveCheckpoint(const fs::path& run, CseNet& net, torch::optim::AdamW& opt, int64_t step, double train_seconds) {
+void saveCheckpoint(const fs::path& run, CseNet& net, torch::optim::AdamW& opt, int64_t step, double train_seconds, double minutes) {
   torch::serialize::OutputArchive archive;
   net->save(archive);
   torch::serialize::OutputArchive opt_archive;
@@ -369,6 +369,7 @@ void saveCheckpoint(const fs::path& run, CseNet& net, torch::optim::AdamW& opt, 
   archive.write("optimizer", opt_archive);
   archive.write("step", torch::tensor(step));
   archive.write("train_seconds", torch::tensor(train_seconds, torch::kDouble));
+  archive.write("minutes", torch::tensor(minutes, torch::kDouble));  // the time budget (0: none)
   const fs::path tmp = temporaryPathFor(run / "checkpoint.pt");
   archive.save_to(tmp.string());
   fs::rename(tmp, run / "checkpoint.pt");
@@ -474,6 +475,9 @@ TrainReport trainModel(const TrainOptions& o) {
   const fs::path config_file = o.run_dir / "config.json";
   int64_t start_step = 0;
   double prior_seconds = 0;  // training time of the calls before a --resume (the --minutes budget spans them)
+  // The time budget: --minutes, or on a --resume without it the budget the run was started with
+  // (else its learning rate would jump back to the schedule by steps).
+  double minutes = o.minutes;
   ModelConfig mc;
   mc.arch = o.config;
   mc.objects = int(set.objects.size());
@@ -504,6 +508,8 @@ TrainReport trainModel(const TrainOptions& o) {
     start_step = step.item<int64_t>();
     torch::Tensor seconds;
     if (archive.try_read("train_seconds", seconds)) prior_seconds = seconds.item<double>();
+    torch::Tensor budget;
+    if (minutes <= 0 && archive.try_read("minutes", budget)) minutes = budget.item<double>();
     dropMetricsAfter(o.run_dir / "metrics.csv", start_step);
   } else {
     writeFileAtomic(config_file, config.dump(2) + "\n");
@@ -526,13 +532,13 @@ TrainReport trainModel(const TrainOptions& o) {
   TrainReport report;
   net->train();
   ProgressBar bar("train", o.steps - start_step, "steps", !o.quiet);
-  if (o.minutes > 0) bar.setTimeBudget(std::max(0.0, 60 * o.minutes - prior_seconds));
+  if (minutes > 0) bar.setTimeBudget(std::max(0.0, 60 * minutes - prior_seconds));
   const auto t0 = std::chrono::steady_clock::now();
   double smoothed = -1, images = 0;
   int64_t step = start_step;
   std::ofstream metrics(o.run_dir / "metrics.csv", std::ios::app);
   auto elapsed = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(); };
-  auto timeFraction = [&] { return o.minutes > 0 ? (prior_seconds + elapsed()) / (60 * o.minutes) : 0.0; };
+  auto timeFraction = [&] { return minutes > 0 ? (prior_seconds + elapsed()) / (60 * minutes) : 0.0; };
   int64_t validated_at = -1;
   auto runValidation = [&](int64_t at_step) {
     std::vector<CanonicalMapRow> overlay_rows;
@@ -573,13 +579,13 @@ TrainReport trainModel(const TrainOptions& o) {
     bar.advance();
     const bool last = step + 1 == o.steps;
     if (((step + 1) % o.validate_every == 0 || last) && !val_images.empty()) runValidation(step + 1);
-    if ((step + 1) % o.checkpoint_every == 0 && !last) saveCheckpoint(o.run_dir, net, opt, step + 1, prior_seconds + elapsed());
+    if ((step + 1) % o.checkpoint_every == 0 && !last) saveCheckpoint(o.run_dir, net, opt, step + 1, prior_seconds + elapsed(), minutes);
   }
   bar.finish();
   // Stopped early (--minutes, --stop-after): the checkpoint's model is scored too.
   if (step > start_step && validated_at != step && !val_images.empty() && !interruptRequested()) runValidation(step);
   metrics.flush();
-  saveCheckpoint(o.run_dir, net, opt, step, prior_seconds + elapsed());
+  saveCheckpoint(o.run_dir, net, opt, step, prior_seconds + elapsed(), minutes);
   drawCurves(o.run_dir);
   report.steps_done = step;
   report.images_per_s = images / std::max(1e-9, elapsed());
