@@ -176,6 +176,8 @@ BlockKrylovResult lowestEigenpairs(const Eigen::SparseMatrix<double>& L, const E
     for (int j = 0; j < k; ++j) estimate = std::max(estimate, coupling.col(j).norm() / std::abs(theta[j]));
     double worst = std::numeric_limits<double>::infinity();
     Eigen::VectorXd lambda;
+    // Every fourth restart and the last one check anyway, so that an estimate that misjudges
+    // convergence costs restarts, never the result.
     if (estimate <= options.tolerance || result.restarts % 4 == 3 || result.restarts == options.max_restarts) {
       // Converged when the explicit residuals |L y - lambda M y|_{M^-1} of all k are small.
       // One sparse product per column, in parallel: Eigen's L * Y with K columns at once took

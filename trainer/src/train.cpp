@@ -11,6 +11,7 @@
 #include <map>
 #include <mutex>
 #include <numeric>
+#include <string_view>
 #include <thread>
 
 #include "canomap/core/error.hpp"
@@ -375,6 +376,12 @@ void saveCheckpoint(const fs::path& run, CseNet& net, torch::optim::AdamW& opt, 
   fs::rename(tmp, run / "checkpoint.pt");
 }
 
+// metrics.csv: a line per training step (the training columns) and one per validation (the
+// validation columns), each padded with empty fields to the whole header.
+constexpr std::string_view kTrainingColumns = "step,loss,loss_embedding,loss_segmentation,loss_centre,loss_size,lr,images_per_s";
+constexpr std::string_view kValidationColumns = "val_mask_iou,val_median_ge,val_mean_ge,val_under_5,val_under_10,val_gps,val_median_ge_mirror";
+std::string emptyFields(std::string_view columns) { return std::string(size_t(std::count(columns.begin(), columns.end(), ',')) + 1, ','); }
+
 // A run interrupted between checkpoints logged steps that its resumption repeats: keep the
 // lines up to the checkpoint's step, so that metrics.csv has each step once.
 void dropMetricsAfter(const fs::path& file, int64_t step) {
@@ -513,7 +520,7 @@ TrainReport trainModel(const TrainOptions& o) {
     dropMetricsAfter(o.run_dir / "metrics.csv", start_step);
   } else {
     writeFileAtomic(config_file, config.dump(2) + "\n");
-    std::ofstream(o.run_dir / "metrics.csv") << "step,loss,loss_embedding,loss_segmentation,loss_centre,loss_size,lr,images_per_s,val_mask_iou,val_median_ge,val_mean_ge,val_under_5,val_under_10,val_gps,val_median_ge_mirror\n";
+    std::ofstream(o.run_dir / "metrics.csv") << kTrainingColumns << "," << kValidationColumns << "\n";
   }
   std::vector<torch::Tensor> phi;
   for (const auto& obj : set.objects) phi.push_back(torch::from_blob(obj->phi.data(), {obj->vertices, obj->K}, torch::kFloat).to(device, false, true));
@@ -538,13 +545,14 @@ TrainReport trainModel(const TrainOptions& o) {
   int64_t step = start_step;
   std::ofstream metrics(o.run_dir / "metrics.csv", std::ios::app);
   auto elapsed = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(); };
+  const std::string training_padding = emptyFields(kValidationColumns);
   auto timeFraction = [&] { return minutes > 0 ? (prior_seconds + elapsed()) / (60 * minutes) : 0.0; };
   int64_t validated_at = -1;
   auto runValidation = [&](int64_t at_step) {
     std::vector<CanonicalMapRow> overlay_rows;
     const ValidationResult v = validate(net, *val, val_images, val_phi, o, device, &overlay_rows);
     plotCanonicalMaps(o.run_dir / "val_canonical_map.png", overlay_rows);
-    metrics << at_step << ",,,,,,,," << v.mask_iou << "," << v.median << "," << v.mean << "," << v.under5 << "," << v.under10 << "," << v.gps << ",";
+    metrics << at_step << emptyFields(kTrainingColumns) << v.mask_iou << "," << v.median << "," << v.mean << "," << v.under5 << "," << v.under10 << "," << v.gps << ",";
     if (v.median_mirror >= 0) metrics << v.median_mirror;
     metrics << "\n";
     metrics.flush();
@@ -575,7 +583,7 @@ TrainReport trainModel(const TrainOptions& o) {
     report.final_loss = loss;
     const double ips = images / std::max(1e-9, elapsed());
     metrics << step + 1 << "," << loss << "," << l.embedding.item<double>() << "," << l.segmentation.item<double>() << "," << l.centre.item<double>()
-            << "," << l.size.item<double>() << "," << lr << "," << ips << ",,,,,,,\n" << std::flush;  // readable while it runs (tail -f)
+            << "," << l.size.item<double>() << "," << lr << "," << ips << training_padding << "\n" << std::flush;  // readable while it runs (tail -f)
     bar.advance();
     const bool last = step + 1 == o.steps;
     if (((step + 1) % o.validate_every == 0 || last) && !val_images.empty()) runValidation(step + 1);
