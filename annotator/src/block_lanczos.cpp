@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "canomap/core/error.hpp"
+#include "canomap/core/threads.hpp"
 
 extern "C" void dgemm_(const char* transa, const char* transb, const int* m, const int* n, const int* k, const double* alpha,
                        const double* a, const int* lda, const double* b, const int* ldb, const double* beta, double* c,
@@ -94,6 +95,45 @@ void symmetricEigenRange(Matrix& a, int il, int iu, Eigen::VectorXd& values, Mat
   values.conservativeResize(count);
 }
 
+// Classical Gram-Schmidt, twice (twice is enough), of the block w against the M-orthonormal
+// columns of `basis` [n, nv]; h [nv, b] gets the sum of both passes' coefficients. The work is
+// memory-bound (b = 16 columns against up to 528), so it runs over panels of rows that stay in
+// cache: the first pass's update and the second pass's projection share one read of the basis,
+// three reads instead of four. Panels run on our threads with one BLAS thread each, and the
+// panels' partial products are summed in a fixed order (results do not depend on scheduling).
+void gramSchmidtTwice(const Eigen::Ref<const Matrix>& basis, const Eigen::VectorXd& mass, Matrix& w, Matrix& h) {
+  constexpr Eigen::Index kPanelRows = 512;
+  const Eigen::Index n = basis.rows(), nv = basis.cols(), b = w.cols();
+  const Eigen::Index panels = (n + kPanelRows - 1) / kPanelRows;
+  std::vector<Matrix> partial(static_cast<size_t>(panels), Matrix(nv, b));
+  auto rows = [&](Eigen::Index p) { return std::pair(p * kPanelRows, std::min(kPanelRows, n - p * kPanelRows)); };
+  auto project = [&](Eigen::Index p) {  // partial[p] = V_p^T M_p w_p
+    const auto [r0, len] = rows(p);
+    const Matrix mw = mass.segment(r0, len).asDiagonal() * w.middleRows(r0, len);
+    gemm(true, false, 1.0, basis.middleRows(r0, len), mw, 0.0, partial[size_t(p)]);
+  };
+  auto sum = [&] {
+    Matrix total = partial[0];
+    for (size_t p = 1; p < partial.size(); ++p) total += partial[p];
+    return total;
+  };
+  auto subtract = [&](Eigen::Index p, const Matrix& coefficients) {  // w_p -= V_p coefficients
+    const auto [r0, len] = rows(p);
+    auto wp = w.middleRows(r0, len);
+    gemm(false, false, -1.0, basis.middleRows(r0, len), coefficients, 1.0, wp);
+  };
+  const ScopedBlasThreads one_blas_thread_each(1);
+  tbb::parallel_for(Eigen::Index(0), panels, project);
+  const Matrix h1 = sum();
+  tbb::parallel_for(Eigen::Index(0), panels, [&](Eigen::Index p) {
+    subtract(p, h1);
+    project(p);
+  });
+  const Matrix h2 = sum();
+  tbb::parallel_for(Eigen::Index(0), panels, [&](Eigen::Index p) { subtract(p, h2); });
+  h = h1 + h2;
+}
+
 }  // namespace
 
 BlockKrylovResult lowestEigenpairs(const Eigen::SparseMatrix<double>& L, const Eigen::VectorXd& mass, int k,
@@ -136,14 +176,8 @@ BlockKrylovResult lowestEigenpairs(const Eigen::SparseMatrix<double>& L, const E
     while (nv <= m_max) {  // expand block c = nv - b: V gets block nv
       const Eigen::Index c = nv - b;
       Matrix w = solver.solve(mass.asDiagonal() * v.middleCols(c, b));
-      const auto basis = v.leftCols(nv);
-      Matrix h = Matrix::Zero(nv, b), pass_h(nv, b);
-      for (int pass = 0; pass < 2; ++pass) {  // classical Gram-Schmidt, twice (twice is enough)
-        const Matrix mw = mass.asDiagonal() * w;
-        gemm(true, false, 1.0, basis, mw, 0.0, pass_h);
-        gemm(false, false, -1.0, basis, pass_h, 1.0, w);
-        h += pass_h;
-      }
+      Matrix h;
+      gramSchmidtTwice(v.leftCols(nv), mass, w, h);
       Matrix q = w;
       orthonormalizeBlock(q, mass, rng);
       Matrix r(b, b);
