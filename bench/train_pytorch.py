@@ -194,7 +194,7 @@ def main():
     phi = torch.from_numpy(np.load(os.path.join(bundle, "lbo_basis.npy")).astype(np.float32))
     geodesics = np.load(os.path.join(bundle, "geodesics.npy"), mmap_mode="r")
     symmetry = np.load(os.path.join(bundle, "symmetry.npy")).astype(np.int64)
-    sigma_g = 0.05 * info["diameter_m"]
+    sigma_g = 0.0125 * info["diameter_m"]
     scene = os.path.join(data, "train_pbr", "000000")
     dataset = BopCse(scene, symmetry, W, H)
     loader = torch.utils.data.DataLoader(dataset, batch_size=B, shuffle=True, num_workers=workers, collate_fn=collate,

@@ -136,6 +136,7 @@ int main(int argc, char** argv) {
   train->add_option("--dense-points", tr.dense_points, "Pixels per instance sampled from the dense vertex maps")->check(CLI::NonNegativeNumber)->capture_default_str();
   train->add_option("--loss-vertices", tr.loss_vertices, "Vertices per step in the embedding loss's softmax (a seeded uniform sample; 0: all)")->check(CLI::NonNegativeNumber)->capture_default_str();
   train->add_option("-j,--threads", tr.threads, "Torch threads (0: all cores)")->check(CLI::NonNegativeNumber)->capture_default_str();
+  train->add_option("--replicas", tr.replicas, "CPU: model replicas, each stepping a part of every batch on one thread (0: one per thread when the batch divides; 1: off)")->check(CLI::NonNegativeNumber)->capture_default_str();
   train->add_option("--loader-threads", tr.loader_threads, "Data loading threads")->check(CLI::Range(1, 64))->capture_default_str();
   train->add_option("--sigma-e", tr.sigma_e, "Embedding temperature of the soft embedding loss")->check(CLI::PositiveNumber)->capture_default_str();
   train->add_option("--sigma-g", tr.sigma_g_fraction, "Geodesic temperature, as a fraction of the object's diameter")->check(CLI::PositiveNumber)->capture_default_str();

@@ -37,6 +37,11 @@ void keepLargeAllocations() {
   // glibc's dynamic one, and a high trim threshold keeps the heap's top from being released.
   mallopt(M_MMAP_THRESHOLD, 32 << 20);
   mallopt(M_TRIM_THRESHOLD, 1 << 30);
+  // One arena for all threads: other threads' arenas are mmap'd heaps that glibc unmaps as they
+  // empty, so a second thread allocating tensors faulted its pages in anew at every step (two
+  // model replicas of `train` on armadillo: 20.3 and 14.1 images/s with per-thread arenas,
+  // 33.7 and 30.5 with one; one replica 22.8 and 24.7).
+  mallopt(M_ARENA_MAX, 1);
 #endif
 }
 

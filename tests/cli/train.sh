@@ -2,7 +2,7 @@
 # canomap train / export at CI size on a small generated dataset (duck, 24 frames, 160x120):
 #  - the training loss drops and the validation geodesic error falls (fixed seed);
 #  - two half runs (--stop-after, then --resume) equal one full run bit for bit, single-threaded
-#    (compared through the exported model files);
+#    and with two model replicas on two threads (compared through the exported model files);
 #  - a --minutes budget anneals the learning rate by its end and spans --resume calls;
 #  - metrics.csv, curves.png and config.json are written; bad inputs fail with one clear line.
 set -euo pipefail
@@ -23,9 +23,11 @@ printf '11,9,9,9,9,9,0.001,1,,,,,,\n12,9,9,9,9,9,0.001,1,,,,,,\n13,9.' >> halves
 grep -q "^11,9,9," halves/metrics.csv && fail "metrics.csv kept the lines logged after the checkpoint"
 "$CANOMAP" export full -o full.cmap --onnx full.onnx > /dev/null
 [ -s full.onnx ] || fail "no ONNX file"
-"$CANOMAP" export halves -o halves.cmap > /dev/null
 # The archives' zip metadata differ; every tensor must not. PyTorch (python3-torch) reads them.
-"$PYTHON" - full.cmap halves.cmap <<'PY' || fail "a resumed run differs from the uninterrupted one"
+same_model() {
+  "$CANOMAP" export "$1" -o "$1.cmap" > /dev/null
+  "$CANOMAP" export "$2" -o "$2.cmap" > /dev/null
+  "$PYTHON" - "$1.cmap" "$2.cmap" <<'PY'
 import sys, torch
 a, b = torch.jit.load(sys.argv[1]), torch.jit.load(sys.argv[2])
 ta = {**dict(a.named_parameters()), **dict(a.named_buffers())}
@@ -38,8 +40,22 @@ for name in dir(a):
         assert torch.equal(getattr(a, name), getattr(b, name)), name
 print(f"resume: two half runs equal one full run bit for bit ({len(ta)} tensors)")
 PY
+}
+same_model full halves || fail "a resumed run differs from the uninterrupted one"
 
-"$PYTHON" - full/metrics.csv <<'PY'
+# Two model replicas, each on a thread of its own, stepping half of every batch: as
+# deterministic as one thread (their gradients are summed in a fixed order), and learning.
+TRAIN2=("$CANOMAP" train data --steps 30 --batch 4 --input 160x120 --validate-every 15 --seed 5 -j 2 --replicas 2 --loader-threads 1)
+"${TRAIN2[@]}" -o full2 2> full2.log
+grep -q "(2 model replicas)" full2.log || fail "--replicas 2 did not start two replicas: $(head -1 full2.log)"
+"${TRAIN2[@]}" -q -o halves2 --stop-after 10 > /dev/null
+"${TRAIN2[@]}" -q -o halves2 --resume > /dev/null
+same_model full2 halves2 || fail "a resumed two-replica run differs from the uninterrupted one"
+"$CANOMAP" train data -o odd --steps 1 --batch 3 --replicas 2 -q > odd.log 2>&1 && fail "--replicas 2 with --batch 3 was accepted"
+grep -q "must divide the batch" odd.log || fail "unclear error for --replicas 2 --batch 3: $(cat odd.log)"
+
+for run in full full2; do
+"$PYTHON" - $run/metrics.csv <<'PY'
 import csv, sys
 rows = [r for r in csv.DictReader(open(sys.argv[1])) if r["loss"]]
 assert len(rows) == 30, f"{len(rows)} training rows"
@@ -51,6 +67,7 @@ print(f"loss: {first:.3f} -> {last:.3f} (embedding {emb0:.3f} -> {emb1:.3f}) ove
 assert last < 0.8 * first, "the training loss did not drop by 20%"
 assert emb1 < emb0, "the embedding loss did not drop"
 PY
+done
 # The geodesic error needs more steps than the loss to move (the first ~100 steps learn the
 # mask and spread the embedding): 300 steps, validated every 100 (about 25 s on one core).
 "$CANOMAP" train data --steps 300 --batch 4 --input 160x120 --validate-every 100 --seed 5 -j 1 --loader-threads 1 -q -o learn > /dev/null

@@ -7,6 +7,8 @@
 #include <condition_variable>
 #include <cstdio>
 #include <cstdlib>
+#include <exception>
+#include <functional>
 #include <fstream>
 #include <map>
 #include <mutex>
@@ -76,6 +78,82 @@ Batch collate(const std::vector<Sample>& samples, int W, int H, int C) {
   b.point_object = torch::from_blob(po.data(), {P}, torch::kLong).clone();
   return b;
 }
+
+// Images [lo, hi) of a batch and their points (grouped by image, so a contiguous range).
+Batch sliceBatch(const Batch& b, int64_t lo, int64_t hi) {
+  Batch out;
+  out.step = b.step;
+  out.images = b.images.slice(0, lo, hi);
+  out.segmentation = b.segmentation.slice(0, lo, hi);
+  out.centre = b.centre.slice(0, lo, hi);
+  out.size = b.size.slice(0, lo, hi);
+  out.size_weight = b.size_weight.slice(0, lo, hi);
+  const auto* image_of = b.point_batch.data_ptr<int64_t>();
+  const int64_t P = b.point_batch.size(0);
+  const int64_t first = std::lower_bound(image_of, image_of + P, lo) - image_of, last = std::lower_bound(image_of, image_of + P, hi) - image_of;
+  out.point_batch = b.point_batch.slice(0, first, last) - lo;
+  out.point_xy = b.point_xy.slice(0, first, last);
+  out.point_vertex = b.point_vertex.slice(0, first, last);
+  out.point_object = b.point_object.slice(0, first, last);
+  return out;
+}
+
+// A thread that runs one job at a time for the training loop (a model replica's step).
+class Worker {
+ public:
+  Worker() : thread_([this] { run(); }) {}
+  ~Worker() {
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      stop_ = true;
+    }
+    cv_.notify_all();
+    thread_.join();
+  }
+  void start(std::function<void()> job) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    job_ = std::move(job);
+    done_ = false;
+    error_ = nullptr;
+    cv_.notify_all();
+  }
+  void wait() {
+    std::unique_lock<std::mutex> lock(mutex_);
+    cv_.wait(lock, [&] { return done_; });
+    if (error_) std::rethrow_exception(error_);
+  }
+
+ private:
+  void run() {
+    at::set_num_threads(1);
+    for (;;) {
+      std::function<void()> job;
+      {
+        std::unique_lock<std::mutex> lock(mutex_);
+        cv_.wait(lock, [&] { return stop_ || job_; });
+        if (stop_) return;
+        job = std::move(job_);
+        job_ = nullptr;
+      }
+      std::exception_ptr error;
+      try {
+        job();
+      } catch (...) {
+        error = std::current_exception();
+      }
+      std::lock_guard<std::mutex> lock(mutex_);
+      error_ = error;
+      done_ = true;
+      cv_.notify_all();
+    }
+  }
+  std::function<void()> job_;
+  bool done_ = true, stop_ = false;
+  std::exception_ptr error_;
+  std::mutex mutex_;
+  std::condition_variable cv_;
+  std::thread thread_;
+};
 
 // Batches for steps start, start + 1, ... made by background threads; batch k's images and
 // augmentation depend only on (seed, k), so a resumed run sees exactly the same data.
@@ -443,6 +521,12 @@ TrainReport trainModel(const TrainOptions& o) {
     throw Error("--input must be at least 32 and a multiple of 8 in both sides (got " + std::to_string(o.input_width) + "x" + std::to_string(o.input_height) + ")");
   const int threads = o.threads > 0 ? o.threads : defaultThreadCount();
   torch::set_num_threads(threads);  // libtorch defaults to one thread here
+  // A GPU when libtorch was built with CUDA and sees one (Debian's libtorch is CPU-only).
+  const torch::Device device = torch::cuda::is_available() ? torch::Device(torch::kCUDA) : torch::Device(torch::kCPU);
+  int replicas = o.replicas > 0 ? o.replicas : (o.batch % threads == 0 ? threads : 1);
+  if (!device.is_cpu()) replicas = 1;
+  if (replicas < 1 || replicas > o.batch || o.batch % replicas)
+    throw Error("--replicas " + std::to_string(replicas) + " must divide the batch (" + std::to_string(o.batch) + ")");
   keepLargeAllocations();
   torch::manual_seed(o.seed);
 
@@ -490,8 +574,6 @@ TrainReport trainModel(const TrainOptions& o) {
   mc.objects = int(set.objects.size());
   mc.embedding_dim = o.embedding_dim;
   for (const auto& obj : set.objects) mc.lbo_dims.push_back(obj->K);
-  // A GPU when libtorch was built with CUDA and sees one (Debian's libtorch is CPU-only).
-  const torch::Device device = torch::cuda::is_available() ? torch::Device(torch::kCUDA) : torch::Device(torch::kCPU);
   CseNet net(mc);
   net->to(device);
   if (!o.init_weights.empty()) {
@@ -532,10 +614,51 @@ TrainReport trainModel(const TrainOptions& o) {
   aug.color_jitter = o.color_jitter, aug.blur_probability = o.blur_probability, aug.noise_sigma = o.noise_sigma, aug.dense_points = o.dense_points;
   Loader loader(set, train_images, aug, o.batch, o.seed, start_step, o.loader_threads, 2);
 
+  // Replicas 1.. of the model (replica 0 is `net`), each with a worker thread; every operation
+  // then runs on one thread. Their parameters are set from net's before each step, their
+  // gradients summed into net's in a fixed order (a run is as deterministic as with one).
+  std::vector<CseNet> copies;
+  std::vector<std::unique_ptr<Worker>> workers;
+  for (int r = 1; r < replicas; ++r) {
+    copies.emplace_back(mc);
+    copies.back()->to(device);
+    copies.back()->train();
+    workers.push_back(std::make_unique<Worker>());
+  }
+  const ScopedBlasThreads blas_threads(replicas > 1 ? 1 : threads);
+  auto syncReplicas = [&] {
+    torch::NoGradGuard no_grad;
+    const auto params = net->parameters();
+    const auto buffers = net->buffers();
+    for (CseNet& c : copies) {
+      const auto cp = c->parameters();
+      const auto cb = c->buffers();
+      for (size_t i = 0; i < params.size(); ++i) cp[i].copy_(params[i]);
+      for (size_t i = 0; i < buffers.size(); ++i) cb[i].copy_(buffers[i]);
+    }
+  };
+  auto gatherReplicas = [&] {  // gradients summed; batch-norm statistics averaged
+    torch::NoGradGuard no_grad;
+    const auto params = net->parameters();
+    const auto buffers = net->buffers();
+    for (CseNet& c : copies) {
+      const auto cp = c->parameters();
+      for (size_t i = 0; i < params.size(); ++i)
+        if (cp[i].grad().defined()) params[i].mutable_grad() = params[i].grad().defined() ? params[i].grad() + cp[i].grad() : cp[i].grad().clone();
+      const auto cb = c->buffers();
+      for (size_t i = 0; i < buffers.size(); ++i)
+        if (buffers[i].is_floating_point()) buffers[i].add_(cb[i]);
+    }
+    for (auto& buffer : buffers)
+      if (buffer.is_floating_point()) buffer.div_(double(replicas));
+  };
+  if (replicas > 1) at::set_num_threads(1);
+
   if (!o.quiet)
-    std::fprintf(stderr, "train: %zu training / %zu validation images, %zu object%s, %s model, %dx%d input, batch %d, %d threads, on %s, steps %lld..%lld\n",
+    std::fprintf(stderr, "train: %zu training / %zu validation images, %zu object%s, %s model, %dx%d input, batch %d, %d threads%s, on %s, steps %lld..%lld\n",
                  train_images.size(), val_images.size(), set.objects.size(), set.objects.size() == 1 ? "" : "s", o.config.c_str(), o.input_width,
-                 o.input_height, o.batch, threads, device.str().c_str(), (long long)start_step, (long long)o.steps);
+                 o.input_height, o.batch, threads, replicas > 1 ? (" (" + std::to_string(replicas) + " model replicas)").c_str() : "", device.str().c_str(),
+                 (long long)start_step, (long long)o.steps);
   TrainReport report;
   net->train();
   ProgressBar bar("train", o.steps - start_step, "steps", !o.quiet);
@@ -550,7 +673,9 @@ TrainReport trainModel(const TrainOptions& o) {
   int64_t validated_at = -1;
   auto runValidation = [&](int64_t at_step) {
     std::vector<CanonicalMapRow> overlay_rows;
+    at::set_num_threads(threads);
     const ValidationResult v = validate(net, *val, val_images, val_phi, o, device, &overlay_rows);
+    if (replicas > 1) at::set_num_threads(1);
     plotCanonicalMaps(o.run_dir / "val_canonical_map.png", overlay_rows);
     metrics << at_step << emptyFields(kTrainingColumns) << v.mask_iou << "," << v.median << "," << v.mean << "," << v.under5 << "," << v.under10 << "," << v.gps << ",";
     if (v.median_mirror >= 0) metrics << v.median_mirror;
@@ -573,8 +698,39 @@ TrainReport trainModel(const TrainOptions& o) {
     const double lr = learningRate(o, step, timeFraction());
     for (auto& group : opt.param_groups()) static_cast<torch::optim::AdamWOptions&>(group.options()).lr(lr);
     opt.zero_grad();
-    const Losses l = computeLosses(net, b, set, phi, o);
-    l.total.backward();
+    Losses l;
+    if (replicas == 1) {
+      l = computeLosses(net, b, set, phi, o);
+      l.total.backward();
+    } else {
+      // Replica r takes images [r B / R, (r + 1) B / R); each backpropagates its losses / R, so
+      // the summed gradient is the mean of the parts'.
+      syncReplicas();
+      const int64_t part = b.images.size(0) / replicas;
+      std::vector<Losses> parts(static_cast<size_t>(replicas));
+      auto runPart = [&](int r) {
+        CseNet& model = r == 0 ? net : copies[size_t(r - 1)];
+        for (auto& p : model->parameters()) p.mutable_grad() = torch::Tensor();
+        parts[size_t(r)] = computeLosses(model, sliceBatch(b, r * part, (r + 1) * part), set, phi, o);
+        (parts[size_t(r)].total / double(replicas)).backward();
+      };
+      for (int r = 1; r < replicas; ++r) workers[size_t(r - 1)]->start([&runPart, r] { runPart(r); });
+      std::exception_ptr failed;
+      try {
+        runPart(0);
+      } catch (...) {
+        failed = std::current_exception();
+      }
+      for (auto& w : workers) w->wait();  // before `parts` goes, whatever happened
+      if (failed) std::rethrow_exception(failed);
+      gatherReplicas();
+      l = parts[0];
+      for (int r = 1; r < replicas; ++r) {
+        l.total = l.total + parts[size_t(r)].total, l.embedding = l.embedding + parts[size_t(r)].embedding;
+        l.segmentation = l.segmentation + parts[size_t(r)].segmentation, l.centre = l.centre + parts[size_t(r)].centre, l.size = l.size + parts[size_t(r)].size;
+      }
+      for (torch::Tensor* t : {&l.total, &l.embedding, &l.segmentation, &l.centre, &l.size}) *t = t->detach() / double(replicas);
+    }
     torch::nn::utils::clip_grad_norm_(net->parameters(), o.grad_clip);
     opt.step();
     images += double(b.images.size(0));

@@ -23,6 +23,7 @@ class ScopedBlasThreads {
 // libtorch allocates every intermediate tensor anew; glibc serves the large ones with fresh
 // mmap'd (or re-grown) pages, so every training step paid a page fault per 4 KiB of them:
 // `canomap train` on armadillo ran 32 steps in 30 s before and 90 after (2 cores).
+// Also puts every thread's allocations in one arena (see threads.cpp).
 void keepLargeAllocations();
 
 }  // namespace canomap
