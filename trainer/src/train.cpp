@@ -724,12 +724,11 @@ TrainReport trainModel(const TrainOptions& o) {
       for (auto& w : workers) w->wait();  // before `parts` goes, whatever happened
       if (failed) std::rethrow_exception(failed);
       gatherReplicas();
-      l = parts[0];
-      for (int r = 1; r < replicas; ++r) {
-        l.total = l.total + parts[size_t(r)].total, l.embedding = l.embedding + parts[size_t(r)].embedding;
-        l.segmentation = l.segmentation + parts[size_t(r)].segmentation, l.centre = l.centre + parts[size_t(r)].centre, l.size = l.size + parts[size_t(r)].size;
+      for (torch::Tensor Losses::*term : {&Losses::total, &Losses::embedding, &Losses::segmentation, &Losses::centre, &Losses::size}) {
+        torch::Tensor sum = parts[0].*term;
+        for (int r = 1; r < replicas; ++r) sum = sum + parts[size_t(r)].*term;
+        l.*term = sum.detach() / double(replicas);  // the mean of the parts' losses
       }
-      for (torch::Tensor* t : {&l.total, &l.embedding, &l.segmentation, &l.centre, &l.size}) *t = t->detach() / double(replicas);
     }
     torch::nn::utils::clip_grad_norm_(net->parameters(), o.grad_clip);
     opt.step();
