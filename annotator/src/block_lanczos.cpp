@@ -171,6 +171,9 @@ BlockKrylovResult lowestEigenpairs(const Eigen::SparseMatrix<double>& L, const E
   }
   Eigen::Index nv = b;  // columns of V; T holds the coefficients of all but the last block
   const Eigen::VectorXd inv_mass = mass.cwiseInverse();
+  // The Ritz vectors and their images under L are over glibc's largest mmap threshold (32 MiB
+  // on armadillo), so allocating them per restart faulted in fresh pages every time.
+  Matrix y(n, keep), ly(n, k);
 
   for (result.restarts = 0; result.restarts <= options.max_restarts; ++result.restarts) {
     while (nv <= m_max) {  // expand block c = nv - b: V gets block nv
@@ -199,7 +202,6 @@ BlockKrylovResult lowestEigenpairs(const Eigen::SparseMatrix<double>& L, const E
       s.col(j) = s_ascending.col(keep - 1 - j);
       theta[j] = theta_ascending[keep - 1 - j];
     }
-    Matrix y(n, keep);
     gemm(false, false, 1.0, v.leftCols(m), s, 0.0, y);
 
     // The Krylov-Schur residuals |Op y - theta y|_M = |R_last s_last| cost nothing; the explicit
@@ -216,11 +218,16 @@ BlockKrylovResult lowestEigenpairs(const Eigen::SparseMatrix<double>& L, const E
       // Converged when the explicit residuals |L y - lambda M y|_{M^-1} of all k are small.
       // One sparse product per column, in parallel: Eigen's L * Y with K columns at once took
       // 0.39 s per check inside the solver, this 0.14 s (timers, armadillo).
-      Matrix ly(n, k);
-      tbb::parallel_for(0, k, [&](int j) { ly.col(j).noalias() = L * y.col(j); });
-      lambda = (y.leftCols(k).array() * ly.array()).colwise().sum().transpose();  // Rayleigh quotients (y is M-normalised)
-      ly -= mass.asDiagonal() * y.leftCols(k) * lambda.asDiagonal();
-      worst = std::sqrt((ly.array().square().colwise() * inv_mass.array()).colwise().sum().maxCoeff()) / std::max(std::abs(lambda.maxCoeff()), 1e-300);
+      lambda.resize(k);
+      Eigen::VectorXd residual_squared(k);
+      tbb::parallel_for(0, k, [&](int j) {
+        auto lyj = ly.col(j);
+        lyj.noalias() = L * y.col(j);
+        lambda[j] = y.col(j).dot(lyj);  // Rayleigh quotient (y is M-normalised)
+        lyj -= lambda[j] * mass.cwiseProduct(y.col(j));
+        residual_squared[j] = (lyj.array().square() * inv_mass.array()).sum();
+      });
+      worst = std::sqrt(residual_squared.maxCoeff()) / std::max(std::abs(lambda.maxCoeff()), 1e-300);
     }
     if (std::isfinite(worst)) result.max_residual = worst;
     if (worst <= options.tolerance) {
