@@ -2,6 +2,7 @@ add_library(canomap_trainer
   src/dataset.cpp
   src/model.cpp
   src/plot.cpp
+  src/replicas.cpp
   src/train.cpp)
 target_include_directories(canomap_trainer PUBLIC include PRIVATE src)
 target_link_libraries(canomap_trainer

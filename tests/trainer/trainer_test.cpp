@@ -1,5 +1,6 @@
 // The trainer's pieces against hand-computed values: the soft embedding loss, the centre focal
-// loss, point sampling on the stride-4 maps, and the flip augmentation through the symmetry map.
+// loss, point sampling on the stride-4 maps, the flip augmentation through the symmetry map, and
+// the model replicas against copies of the model stepped one after the other.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -8,6 +9,7 @@
 #include "canomap/core/image.hpp"
 #include "dataset.hpp"
 #include "model.hpp"
+#include "replicas.hpp"
 #include "test_meshes.hpp"
 
 namespace canomap::trainer {
@@ -58,6 +60,68 @@ TEST(Losses, SoftEmbeddingLossMatchesHandComputedValue) {
   }
   expected /= 2;
   EXPECT_NEAR(softEmbeddingLoss(e, E, G, sigma_e, sigma_g).item<double>(), expected, 1e-5);
+}
+
+// Two replicas, each stepping half a batch on its own thread, must leave the model with the sum
+// of the halves' gradients and the mean of their batch-norm statistics: the same as two plain
+// copies of the model stepped one after the other on this thread.
+TEST(Replicas, GradientsAreSummedAndBatchNormStatisticsAveraged) {
+  torch::manual_seed(7);
+  ModelConfig config;
+  config.lbo_dims = {8};
+  const torch::Tensor images = torch::rand({4, 3, 64, 64});
+  const torch::Tensor weights = torch::randn({1, config.outputChannels(), 16, 16});
+  auto half_loss = [&](CseNet& model, int half) {
+    const torch::Tensor out = model->forward(images.slice(0, 2 * half, 2 * half + 2));
+    return (out * weights).square().mean() / 2.0;
+  };
+  CseNet model(config);
+  model->train();
+  std::vector<CseNet> expected;
+  for (int half = 0; half < 2; ++half) {
+    expected.emplace_back(config);
+    expected.back()->train();
+    torch::NoGradGuard no_grad;
+    for (size_t i = 0; i < model->parameters().size(); ++i) expected.back()->parameters()[i].copy_(model->parameters()[i]);
+    for (size_t i = 0; i < model->buffers().size(); ++i) expected.back()->buffers()[i].copy_(model->buffers()[i]);
+  }
+  at::set_num_threads(1);
+  for (int half = 0; half < 2; ++half) half_loss(expected[size_t(half)], half).backward();
+
+  ReplicaSet replicas(model, config, 2, torch::kCPU);
+  std::vector<int> ran(2, 0);
+  replicas.step([&](CseNet& replica, int r) {
+    ran[size_t(r)] = 1;
+    half_loss(replica, r).backward();
+  });
+  EXPECT_EQ(ran, std::vector<int>({1, 1}));
+  const auto params = model->parameters();
+  int compared = 0;
+  for (size_t i = 0; i < params.size(); ++i) {
+    const torch::Tensor a = expected[0]->parameters()[i].grad(), b = expected[1]->parameters()[i].grad();
+    if (!a.defined()) continue;  // the vertex maps take no part in forward()
+    ASSERT_TRUE(params[i].grad().defined()) << "parameter " << i;
+    EXPECT_TRUE(torch::allclose(params[i].grad(), a + b, 1e-4, 1e-7)) << "parameter " << i << ": max difference "
+                                                                       << (params[i].grad() - a - b).abs().max().item<double>();
+    ++compared;
+  }
+  EXPECT_GT(compared, 10);
+  const auto buffers = model->buffers();
+  int statistics = 0;
+  for (size_t i = 0; i < buffers.size(); ++i) {
+    if (!buffers[i].is_floating_point()) continue;
+    const torch::Tensor mean = (expected[0]->buffers()[i] + expected[1]->buffers()[i]) / 2;
+    EXPECT_TRUE(torch::allclose(buffers[i], mean, 1e-5, 1e-7)) << "buffer " << i;
+    ++statistics;
+  }
+  EXPECT_GT(statistics, 0);
+
+  // An error in a replica's part comes out of step() once both parts are done.
+  EXPECT_THROW(replicas.step([&](CseNet& replica, int r) {
+    if (r == 1) throw std::runtime_error("part 1 failed");
+    half_loss(replica, r).backward();
+  }),
+               std::runtime_error);
 }
 
 TEST(Losses, CentreFocalLossMatchesHandComputedValue) {

@@ -13,6 +13,7 @@
 #include <map>
 #include <mutex>
 #include <numeric>
+#include <optional>
 #include <string_view>
 #include <thread>
 
@@ -24,6 +25,7 @@
 #include "dataset.hpp"
 #include "model.hpp"
 #include "plot.hpp"
+#include "replicas.hpp"
 
 namespace canomap {
 
@@ -97,63 +99,6 @@ Batch sliceBatch(const Batch& b, int64_t lo, int64_t hi) {
   out.point_object = b.point_object.slice(0, first, last);
   return out;
 }
-
-// A thread that runs one job at a time for the training loop (a model replica's step).
-class Worker {
- public:
-  Worker() : thread_([this] { run(); }) {}
-  ~Worker() {
-    {
-      std::lock_guard<std::mutex> lock(mutex_);
-      stop_ = true;
-    }
-    cv_.notify_all();
-    thread_.join();
-  }
-  void start(std::function<void()> job) {
-    std::lock_guard<std::mutex> lock(mutex_);
-    job_ = std::move(job);
-    done_ = false;
-    error_ = nullptr;
-    cv_.notify_all();
-  }
-  void wait() {
-    std::unique_lock<std::mutex> lock(mutex_);
-    cv_.wait(lock, [&] { return done_; });
-    if (error_) std::rethrow_exception(error_);
-  }
-
- private:
-  void run() {
-    at::set_num_threads(1);
-    for (;;) {
-      std::function<void()> job;
-      {
-        std::unique_lock<std::mutex> lock(mutex_);
-        cv_.wait(lock, [&] { return stop_ || job_; });
-        if (stop_) return;
-        job = std::move(job_);
-        job_ = nullptr;
-      }
-      std::exception_ptr error;
-      try {
-        job();
-      } catch (...) {
-        error = std::current_exception();
-      }
-      std::lock_guard<std::mutex> lock(mutex_);
-      error_ = error;
-      done_ = true;
-      cv_.notify_all();
-    }
-  }
-  std::function<void()> job_;
-  bool done_ = true, stop_ = false;
-  std::exception_ptr error_;
-  std::mutex mutex_;
-  std::condition_variable cv_;
-  std::thread thread_;
-};
 
 // Batches for steps start, start + 1, ... made by background threads; batch k's images and
 // augmentation depend only on (seed, k), so a resumed run sees exactly the same data.
@@ -614,44 +559,10 @@ TrainReport trainModel(const TrainOptions& o) {
   aug.color_jitter = o.color_jitter, aug.blur_probability = o.blur_probability, aug.noise_sigma = o.noise_sigma, aug.dense_points = o.dense_points;
   Loader loader(set, train_images, aug, o.batch, o.seed, start_step, o.loader_threads, 2);
 
-  // Replicas 1.. of the model (replica 0 is `net`), each with a worker thread; every operation
-  // then runs on one thread. Their parameters are set from net's before each step, their
-  // gradients summed into net's in a fixed order (a run is as deterministic as with one).
-  std::vector<CseNet> copies;
-  std::vector<std::unique_ptr<Worker>> workers;
-  for (int r = 1; r < replicas; ++r) {
-    copies.emplace_back(mc);
-    copies.back()->to(device);
-    copies.back()->train();
-    workers.push_back(std::make_unique<Worker>());
-  }
+  // Replica 0 is `net`; every operation of a replica runs on one thread (replicas.hpp).
+  std::optional<trainer::ReplicaSet> replica_set;
+  if (replicas > 1) replica_set.emplace(net, mc, replicas, device);
   const ScopedBlasThreads blas_threads(replicas > 1 ? 1 : threads);
-  auto syncReplicas = [&] {
-    torch::NoGradGuard no_grad;
-    const auto params = net->parameters();
-    const auto buffers = net->buffers();
-    for (CseNet& c : copies) {
-      const auto cp = c->parameters();
-      const auto cb = c->buffers();
-      for (size_t i = 0; i < params.size(); ++i) cp[i].copy_(params[i]);
-      for (size_t i = 0; i < buffers.size(); ++i) cb[i].copy_(buffers[i]);
-    }
-  };
-  auto gatherReplicas = [&] {  // gradients summed; batch-norm statistics averaged
-    torch::NoGradGuard no_grad;
-    const auto params = net->parameters();
-    const auto buffers = net->buffers();
-    for (CseNet& c : copies) {
-      const auto cp = c->parameters();
-      for (size_t i = 0; i < params.size(); ++i)
-        if (cp[i].grad().defined()) params[i].mutable_grad() = params[i].grad().defined() ? params[i].grad() + cp[i].grad() : cp[i].grad().clone();
-      const auto cb = c->buffers();
-      for (size_t i = 0; i < buffers.size(); ++i)
-        if (buffers[i].is_floating_point()) buffers[i].add_(cb[i]);
-    }
-    for (auto& buffer : buffers)
-      if (buffer.is_floating_point()) buffer.div_(double(replicas));
-  };
   if (replicas > 1) at::set_num_threads(1);
 
   if (!o.quiet)
@@ -705,25 +616,12 @@ TrainReport trainModel(const TrainOptions& o) {
     } else {
       // Replica r takes images [r B / R, (r + 1) B / R); each backpropagates its losses / R, so
       // the summed gradient is the mean of the parts'.
-      syncReplicas();
       const int64_t part = b.images.size(0) / replicas;
       std::vector<Losses> parts(static_cast<size_t>(replicas));
-      auto runPart = [&](int r) {
-        CseNet& model = r == 0 ? net : copies[size_t(r - 1)];
-        for (auto& p : model->parameters()) p.mutable_grad() = torch::Tensor();
+      replica_set->step([&](CseNet& model, int r) {
         parts[size_t(r)] = computeLosses(model, sliceBatch(b, r * part, (r + 1) * part), set, phi, o);
         (parts[size_t(r)].total / double(replicas)).backward();
-      };
-      for (int r = 1; r < replicas; ++r) workers[size_t(r - 1)]->start([&runPart, r] { runPart(r); });
-      std::exception_ptr failed;
-      try {
-        runPart(0);
-      } catch (...) {
-        failed = std::current_exception();
-      }
-      for (auto& w : workers) w->wait();  // before `parts` goes, whatever happened
-      if (failed) std::rethrow_exception(failed);
-      gatherReplicas();
+      });
       for (torch::Tensor Losses::*term : {&Losses::total, &Losses::embedding, &Losses::segmentation, &Losses::centre, &Losses::size}) {
         torch::Tensor sum = parts[0].*term;
         for (int r = 1; r < replicas; ++r) sum = sum + parts[size_t(r)].*term;
