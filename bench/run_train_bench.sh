@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Issue #5's training-speed benchmark, in one run: `canomap train` (C++ data loading and
-# augmentation included) vs the same network, losses, data pipeline, batch, input, threads and
-# loader workers in PyTorch (bench/train_pytorch.py), and PyTorch on batches made beforehand.
+# augmentation included; once as one model, once with its default model replicas) vs the same
+# network, losses, data pipeline, batch, input, threads and loader workers in PyTorch
+# (bench/train_pytorch.py), and PyTorch on batches made beforehand.
 #   bash bench/run_train_bench.sh [BUILD] [STEPS] [DATASET BUNDLE]
 # Without DATASET/BUNDLE: 48 duck frames rendered at 320x240 (2,100 vertices).
 set -euo pipefail
@@ -18,10 +19,18 @@ else
   "$CANOMAP" generate "$BUNDLE" -o "$DATA" -n 48 --resolution 320x240 --samples 4 -q > /dev/null
 fi
 threads=$(nproc) loader=1 loss_vertices=4096
-"$CANOMAP" train "$DATA" -o "$OUT/run" --steps "$STEPS" --batch 8 --input 320x240 --validate-every 100000 -j "$threads" \
-  --loader-threads $loader --loss-vertices $loss_vertices -q | tee "$OUT/ours.txt"
-ours=$(grep -o '[0-9.]* images/s' "$OUT/ours.txt" | awk '{print $1}')
+# canomap twice: one model with every operation on all threads (as PyTorch runs), and its default
+# of one model replica per thread (each operation on one thread).
+for mode in one-model replicas; do
+  extra=()
+  [ $mode = one-model ] && extra=(--replicas 1)
+  rm -rf "$OUT/run"
+  "$CANOMAP" train "$DATA" -o "$OUT/run" --steps "$STEPS" --batch 8 --input 320x240 --validate-every 100000 -j "$threads" \
+    --loader-threads $loader --loss-vertices $loss_vertices "${extra[@]}" -q | tee "$OUT/ours-$mode.txt"
+done
+one=$(grep -o '[0-9.]* images/s' "$OUT/ours-one-model.txt" | awk '{print $1}')
+rep=$(grep -o '[0-9.]* images/s' "$OUT/ours-replicas.txt" | awk '{print $1}')
 /usr/bin/python3 "$(dirname "$0")/train_pytorch.py" "$DATA" "$BUNDLE" 320 240 8 "$threads" "$STEPS" $loader $loss_vertices | tee "$OUT/pytorch.txt"
 pipeline=$(awk '{print $2}' "$OUT/pytorch.txt") ready=$(awk '{print $4}' "$OUT/pytorch.txt")
-awk -v a="$ours" -v b="$pipeline" -v c="$ready" 'BEGIN {
-  printf "training speed: canomap %.2f images/s; PyTorch with its data pipeline %.2f images/s: %.2fx (goal 1.2x); PyTorch on ready batches %.2f images/s: %.2fx\n", a, b, a / b, c, a / c }'
+awk -v a="$one" -v r="$rep" -v b="$pipeline" -v c="$ready" 'BEGIN {
+  printf "training speed: canomap %.2f images/s (one model; %.2f with its default replicas); PyTorch with its data pipeline %.2f images/s: %.2fx (replicas %.2fx; goal 1.2x); PyTorch on ready batches %.2f images/s: %.2fx (replicas %.2fx)\n", a, r, b, a / b, r / b, c, a / c, r / c }'
