@@ -576,6 +576,7 @@ TrainReport trainModel(const TrainOptions& o) {
   if (minutes > 0) bar.setTimeBudget(std::max(0.0, 60 * minutes - prior_seconds));
   const auto t0 = std::chrono::steady_clock::now();
   double smoothed = -1, images = 0;
+  double side_seconds = 0;  // validation and checkpoints: left out of images/s
   int64_t step = start_step;
   std::ofstream metrics(o.run_dir / "metrics.csv", std::ios::app);
   auto elapsed = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(); };
@@ -583,6 +584,7 @@ TrainReport trainModel(const TrainOptions& o) {
   auto timeFraction = [&] { return minutes > 0 ? (prior_seconds + elapsed()) / (60 * minutes) : 0.0; };
   int64_t validated_at = -1;
   auto runValidation = [&](int64_t at_step) {
+    const double side_start = elapsed();
     std::vector<CanonicalMapRow> overlay_rows;
     at::set_num_threads(threads);
     const ValidationResult v = validate(net, *val, val_images, val_phi, o, device, &overlay_rows);
@@ -600,6 +602,7 @@ TrainReport trainModel(const TrainOptions& o) {
                    (long long)at_step, smoothed, v.mask_iou, v.median, v.mean, mirror, 100 * v.under5, 100 * v.under10, v.gps, (long long)v.points);
     drawCurves(o.run_dir);
     validated_at = at_step;
+    side_seconds += elapsed() - side_start;
   };
   for (; step < o.steps; ++step) {
     if (interruptRequested() || timeFraction() >= 1 || (o.stop_after > 0 && step - start_step >= o.stop_after)) break;
@@ -634,22 +637,27 @@ TrainReport trainModel(const TrainOptions& o) {
     const double loss = l.total.item<double>();
     smoothed = smoothed < 0 ? loss : 0.95 * smoothed + 0.05 * loss;
     report.final_loss = loss;
-    const double ips = images / std::max(1e-9, elapsed());
+    const double ips = images / std::max(1e-9, elapsed() - side_seconds);
     metrics << step + 1 << "," << loss << "," << l.embedding.item<double>() << "," << l.segmentation.item<double>() << "," << l.centre.item<double>()
             << "," << l.size.item<double>() << "," << lr << "," << ips << training_padding << "\n" << std::flush;  // readable while it runs (tail -f)
     bar.advance();
     const bool last = step + 1 == o.steps;
     if (((step + 1) % o.validate_every == 0 || last) && !val_images.empty()) runValidation(step + 1);
-    if ((step + 1) % o.checkpoint_every == 0 && !last) saveCheckpoint(o.run_dir, net, opt, step + 1, prior_seconds + elapsed(), minutes);
+    if ((step + 1) % o.checkpoint_every == 0 && !last) {
+      const double side_start = elapsed();
+      saveCheckpoint(o.run_dir, net, opt, step + 1, prior_seconds + elapsed(), minutes);
+      side_seconds += elapsed() - side_start;
+    }
   }
   bar.finish();
   // Stopped early (--minutes, --stop-after): the checkpoint's model is scored too.
   if (step > start_step && validated_at != step && !val_images.empty() && !interruptRequested()) runValidation(step);
   metrics.flush();
+  const double training_seconds = elapsed() - side_seconds;
   saveCheckpoint(o.run_dir, net, opt, step, prior_seconds + elapsed(), minutes);
   drawCurves(o.run_dir);
   report.steps_done = step;
-  report.images_per_s = images / std::max(1e-9, elapsed());
+  report.images_per_s = images / std::max(1e-9, training_seconds);
   if (interruptRequested()) throw Interrupted();
   return report;
 }

@@ -62,7 +62,7 @@ struct TrainOptions {
 
 struct TrainReport {
   int64_t steps_done = 0;
-  double images_per_s = 0;
+  double images_per_s = 0;  // over the training steps (validation and checkpoints left out)
   double data_wait_s = 0;  // time the optimizer waited for the loader
   double final_loss = 0;
   double val_median_geodesic_error = -1;  // fraction of the diameter
