@@ -454,7 +454,7 @@ void drawCurves(const fs::path& run) {
     return v;
   };
   plotCurves(run / "curves.png", {{"training losses", pick({"loss", "loss_embedding", "loss_segmentation", "loss_centre", "loss_size"})},
-                                  {"validation: geodesic error / diameter (median, mean, median up to the mirror) and fractions under 5% and 10%", pick({"val_median_ge", "val_mean_ge", "val_median_ge_mirror", "val_under_5", "val_under_10"})},
+                                  {"validation: geodesic error / diameter, and fractions under 5% and 10% of it", pick({"val_median_ge", "val_mean_ge", "val_median_ge_mirror", "val_under_5", "val_under_10"})},
                                   {"validation: mask IoU and GPS (kappa = 0.15 diameter)", pick({"val_mask_iou", "val_gps"})}});
 }
 
