@@ -99,7 +99,8 @@ void symmetricEigenRange(Matrix& a, int il, int iu, Eigen::VectorXd& values, Mat
 // columns of `basis` [n, nv]; h [nv, b] gets the coefficients of the passes applied. The work is
 // memory-bound (b = 16 columns against up to 528), so it runs over panels of rows that stay in
 // cache: the first pass's update and the second pass's projection share one read of the basis,
-// three reads instead of four. Panels run on our threads with one BLAS thread each, and the
+// and the second update runs only when its coefficients are not negligible: two reads (three
+// at most) instead of four. Panels run on our threads with one BLAS thread each, and the
 // panels' partial products are summed in a fixed order (results do not depend on scheduling).
 void gramSchmidtTwice(const Eigen::Ref<const Matrix>& basis, const Eigen::VectorXd& mass, Matrix& w, Matrix& h) {
   constexpr Eigen::Index kPanelRows = 512;
@@ -131,9 +132,9 @@ void gramSchmidtTwice(const Eigen::Ref<const Matrix>& basis, const Eigen::Vector
     project(p);
   });
   const Matrix h2 = sum();
-  // The second pass's update only when it matters (Daniel-Gragg-Kaufman-Stewart's test, on the
-  // coefficients): on armadillo 75 of 76 blocks had |h2_j| / |w_j|_M under 1e-13, and skipping
-  // it saves one of the three reads of the basis.
+  // The second pass's update only when its coefficients matter (the norm-ratio test of Daniel,
+  // Gragg, Kaufman and Stewart almost always asks for it under shift-invert; these coefficients
+  // come free): on armadillo 75 of 76 blocks had |h2_j| / |w_j|_M under 1e-13.
   const Eigen::RowVectorXd w_norms = (mass.asDiagonal() * w.cwiseAbs2()).colwise().sum().cwiseSqrt();
   bool second_update = false;
   for (Eigen::Index j = 0; j < b; ++j) second_update = second_update || !(h2.col(j).norm() <= kSecondPassSkip * w_norms[j]);
@@ -182,8 +183,8 @@ BlockKrylovResult lowestEigenpairs(const Eigen::SparseMatrix<double>& L, const E
   }
   Eigen::Index nv = b;  // columns of V; T holds the coefficients of all but the last block
   const Eigen::VectorXd inv_mass = mass.cwiseInverse();
-  // The Ritz vectors and their images under L are over glibc's largest mmap threshold (32 MiB
-  // on armadillo), so allocating them per restart faulted in fresh pages every time.
+  // The Ritz vectors and their images under L (54 and 51 MB on armadillo) are over glibc's
+  // 32 MiB mmap ceiling: allocated per restart, their pages were faulted in anew every time.
   Matrix y(n, keep), ly(n, k);
 
   for (result.restarts = 0; result.restarts <= options.max_restarts; ++result.restarts) {
