@@ -133,6 +133,7 @@ int main(int argc, char** argv) {
   train->add_option("--warmup-steps", tr.warmup_steps, "Steps of linear learning-rate warm-up before the cosine decay")->check(CLI::NonNegativeNumber)->capture_default_str();
   train->add_option("--validate-every", tr.validate_every, "Validation interval in steps")->check(CLI::PositiveNumber)->capture_default_str();
   train->add_option("--checkpoint-every", tr.checkpoint_every, "Checkpoint interval in steps")->check(CLI::PositiveNumber)->capture_default_str();
+  train->add_option("--val-images", tr.val_images, "Held-out images scored at each validation (the first N)")->check(CLI::PositiveNumber)->capture_default_str();
   train->add_option("--dense-points", tr.dense_points, "Pixels per instance sampled from the dense vertex maps")->check(CLI::NonNegativeNumber)->capture_default_str();
   train->add_option("--loss-vertices", tr.loss_vertices, "Vertices per step in the embedding loss's softmax (a seeded uniform sample; 0: all)")->check(CLI::NonNegativeNumber)->capture_default_str();
   train->add_option("-j,--threads", tr.threads, "Torch threads (0: all cores)")->check(CLI::NonNegativeNumber)->capture_default_str();

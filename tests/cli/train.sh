@@ -45,9 +45,10 @@ same_model full halves || fail "a resumed run differs from the uninterrupted one
 
 # Two model replicas, each on a thread of its own, stepping half of every batch: as
 # deterministic as one thread (their gradients are summed in a fixed order), and learning.
-TRAIN2=("$CANOMAP" train data --steps 30 --batch 4 --input 160x120 --validate-every 15 --seed 5 -j 2 --replicas 2 --loader-threads 1)
+TRAIN2=("$CANOMAP" train data --steps 30 --batch 4 --input 160x120 --validate-every 15 --seed 5 -j 2 --replicas 2 --loader-threads 1 --val-images 1)
 "${TRAIN2[@]}" -o full2 2> full2.log
 grep -q "(2 model replicas)" full2.log || fail "--replicas 2 did not start two replicas: $(head -1 full2.log)"
+grep -q " / 1 validation images" full2.log || fail "--val-images 1 did not hold validation to one image: $(head -1 full2.log)"
 "${TRAIN2[@]}" -q -o halves2 --stop-after 10 > /dev/null
 "${TRAIN2[@]}" -q -o halves2 --resume > /dev/null
 same_model full2 halves2 || fail "a resumed two-replica run differs from the uninterrupted one"

@@ -49,7 +49,8 @@ struct TrainOptions {
   double scale_min = 0.75, scale_max = 1.3;
   double color_jitter = 0.3, blur_probability = 0.2, noise_sigma = 0.02;
 
-  int checkpoint_every = 500, validate_every = 250, val_images = 64;
+  int checkpoint_every = 500, validate_every = 250;
+  int val_images = 64;  // the first N held-out images are scored at each validation
   int threads = 0;         // torch threads (0: all cores)
   // On the CPU, `replicas` copies of the model each take an equal part of every batch on one
   // thread of their own, and their gradients are averaged (data parallel within the process):
