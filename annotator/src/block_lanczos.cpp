@@ -2,6 +2,7 @@
 
 #include <Eigen/CholmodSupport>
 #include <Eigen/Dense>
+#include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 #include <algorithm>
 #include <cmath>
@@ -164,6 +165,10 @@ BlockKrylovResult lowestEigenpairs(const Eigen::SparseMatrix<double>& L, const E
   const Eigen::Index m_max = whole_blocks(std::max<Eigen::Index>(2 * k, keep + 2 * b));
   if (m_max + b > n) throw Error("Laplace-Beltrami: mesh too small for the block solver");
 
+  // All BLAS calls single-threaded, the work split over our own threads where it pays: between
+  // multi-threaded calls OpenBLAS's idle workers spin in sched_yield, and on armadillo that was
+  // 28% of the solver's CPU samples, taken from the Gram-Schmidt's threads.
+  const ScopedBlasThreads one_blas_thread(1);
   Eigen::SparseMatrix<double> shifted = L;
   for (Eigen::Index i = 0; i < n; ++i) shifted.coeffRef(i, i) -= options.shift * mass[i];
   Eigen::CholmodSupernodalLLT<Eigen::SparseMatrix<double>, Eigen::Lower> solver(shifted);
@@ -214,7 +219,10 @@ BlockKrylovResult lowestEigenpairs(const Eigen::SparseMatrix<double>& L, const E
       s.col(j) = s_ascending.col(keep - 1 - j);
       theta[j] = theta_ascending[keep - 1 - j];
     }
-    gemm(false, false, 1.0, v.leftCols(m), s, 0.0, y);
+    tbb::parallel_for(tbb::blocked_range<Eigen::Index>(0, n, 2048), [&](const tbb::blocked_range<Eigen::Index>& rows) {
+      auto yp = y.middleRows(rows.begin(), rows.size());  // Y = V S, by panels of rows
+      gemm(false, false, 1.0, v.leftCols(m).middleRows(rows.begin(), rows.size()), s, 0.0, yp);
+    });
 
     // The Krylov-Schur residuals |Op y - theta y|_M = |R_last s_last| cost nothing; the explicit
     // check (L Y is a sparse product with K right-hand sides) runs once they are small. On
