@@ -13,7 +13,6 @@
 #include <map>
 #include <mutex>
 #include <numeric>
-#include <optional>
 #include <string_view>
 #include <thread>
 
@@ -559,9 +558,9 @@ TrainReport trainModel(const TrainOptions& o) {
   aug.color_jitter = o.color_jitter, aug.blur_probability = o.blur_probability, aug.noise_sigma = o.noise_sigma, aug.dense_points = o.dense_points;
   Loader loader(set, train_images, aug, o.batch, o.seed, start_step, o.loader_threads, 2);
 
-  // Replica 0 is `net`; every operation of a replica runs on one thread (replicas.hpp).
-  std::optional<trainer::ReplicaSet> replica_set;
-  if (replicas > 1) replica_set.emplace(net, mc, replicas, device);
+  // Replica 0 is `net`; with more than one, every operation of a replica runs on one thread
+  // (replicas.hpp).
+  trainer::ReplicaSet replica_set(net, mc, replicas, device);
   const ScopedBlasThreads blas_threads(replicas > 1 ? 1 : threads);
   if (replicas > 1) at::set_num_threads(1);
 
@@ -580,11 +579,15 @@ TrainReport trainModel(const TrainOptions& o) {
   int64_t step = start_step;
   std::ofstream metrics(o.run_dir / "metrics.csv", std::ios::app);
   auto elapsed = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(); };
+  auto outsideTraining = [&](auto&& work) {  // its time is left out of images/s
+    const double start = elapsed();
+    work();
+    side_seconds += elapsed() - start;
+  };
   const std::string training_padding = emptyFields(kValidationColumns);
   auto timeFraction = [&] { return minutes > 0 ? (prior_seconds + elapsed()) / (60 * minutes) : 0.0; };
   int64_t validated_at = -1;
   auto runValidation = [&](int64_t at_step) {
-    const double side_start = elapsed();
     std::vector<CanonicalMapRow> overlay_rows;
     at::set_num_threads(threads);
     const ValidationResult v = validate(net, *val, val_images, val_phi, o, device, &overlay_rows);
@@ -602,7 +605,6 @@ TrainReport trainModel(const TrainOptions& o) {
                    (long long)at_step, smoothed, v.mask_iou, v.median, v.mean, mirror, 100 * v.under5, 100 * v.under10, v.gps, (long long)v.points);
     drawCurves(o.run_dir);
     validated_at = at_step;
-    side_seconds += elapsed() - side_start;
   };
   for (; step < o.steps; ++step) {
     if (interruptRequested() || timeFraction() >= 1 || (o.stop_after > 0 && step - start_step >= o.stop_after)) break;
@@ -612,24 +614,19 @@ TrainReport trainModel(const TrainOptions& o) {
     const double lr = learningRate(o, step, timeFraction());
     for (auto& group : opt.param_groups()) static_cast<torch::optim::AdamWOptions&>(group.options()).lr(lr);
     opt.zero_grad();
+    // Replica r takes images [r B / R, (r + 1) B / R); each backpropagates its losses / R, so
+    // the summed gradient is the mean of the parts'.
+    const int64_t part = b.images.size(0) / replicas;
+    std::vector<Losses> parts(static_cast<size_t>(replicas));
+    replica_set.step([&](CseNet& model, int r) {
+      parts[size_t(r)] = computeLosses(model, sliceBatch(b, r * part, (r + 1) * part), set, phi, o);
+      (parts[size_t(r)].total / double(replicas)).backward();
+    });
     Losses l;
-    if (replicas == 1) {
-      l = computeLosses(net, b, set, phi, o);
-      l.total.backward();
-    } else {
-      // Replica r takes images [r B / R, (r + 1) B / R); each backpropagates its losses / R, so
-      // the summed gradient is the mean of the parts'.
-      const int64_t part = b.images.size(0) / replicas;
-      std::vector<Losses> parts(static_cast<size_t>(replicas));
-      replica_set->step([&](CseNet& model, int r) {
-        parts[size_t(r)] = computeLosses(model, sliceBatch(b, r * part, (r + 1) * part), set, phi, o);
-        (parts[size_t(r)].total / double(replicas)).backward();
-      });
-      for (torch::Tensor Losses::*term : {&Losses::total, &Losses::embedding, &Losses::segmentation, &Losses::centre, &Losses::size}) {
-        torch::Tensor sum = parts[0].*term;
-        for (int r = 1; r < replicas; ++r) sum = sum + parts[size_t(r)].*term;
-        l.*term = sum.detach() / double(replicas);  // the mean of the parts' losses
-      }
+    for (torch::Tensor Losses::*term : {&Losses::total, &Losses::embedding, &Losses::segmentation, &Losses::centre, &Losses::size}) {
+      torch::Tensor sum = parts[0].*term;
+      for (int r = 1; r < replicas; ++r) sum = sum + parts[size_t(r)].*term;
+      l.*term = sum.detach() / double(replicas);  // the mean of the parts' losses
     }
     torch::nn::utils::clip_grad_norm_(net->parameters(), o.grad_clip);
     opt.step();
@@ -642,16 +639,13 @@ TrainReport trainModel(const TrainOptions& o) {
             << "," << l.size.item<double>() << "," << lr << "," << ips << training_padding << "\n" << std::flush;  // readable while it runs (tail -f)
     bar.advance();
     const bool last = step + 1 == o.steps;
-    if (((step + 1) % o.validate_every == 0 || last) && !val_images.empty()) runValidation(step + 1);
-    if ((step + 1) % o.checkpoint_every == 0 && !last) {
-      const double side_start = elapsed();
-      saveCheckpoint(o.run_dir, net, opt, step + 1, prior_seconds + elapsed(), minutes);
-      side_seconds += elapsed() - side_start;
-    }
+    if (((step + 1) % o.validate_every == 0 || last) && !val_images.empty()) outsideTraining([&] { runValidation(step + 1); });
+    if ((step + 1) % o.checkpoint_every == 0 && !last)
+      outsideTraining([&] { saveCheckpoint(o.run_dir, net, opt, step + 1, prior_seconds + elapsed(), minutes); });
   }
   bar.finish();
   // Stopped early (--minutes, --stop-after): the checkpoint's model is scored too.
-  if (step > start_step && validated_at != step && !val_images.empty() && !interruptRequested()) runValidation(step);
+  if (step > start_step && validated_at != step && !val_images.empty() && !interruptRequested()) outsideTraining([&] { runValidation(step); });
   metrics.flush();
   const double training_seconds = elapsed() - side_seconds;
   saveCheckpoint(o.run_dir, net, opt, step, prior_seconds + elapsed(), minutes);
