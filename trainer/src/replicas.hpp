@@ -17,7 +17,8 @@ class ReplicaWorker;
 class ReplicaSet {
  public:
   // Replica 0 is `model` itself (run on the calling thread); replicas 1..count-1 are copies
-  // built from `config`, each with a worker thread running one intra-op thread.
+  // built from `config`, each with a worker thread running one intra-op thread (count 1: no
+  // copies and no threads; step() runs the job on the model).
   ReplicaSet(CseNet model, const ModelConfig& config, int count, torch::Device device);
   ~ReplicaSet();
   int count() const { return int(copies_.size()) + 1; }
