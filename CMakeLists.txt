@@ -34,7 +34,7 @@ find_package(LAPACK REQUIRED)
 find_package(OpenImageIO CONFIG REQUIRED)  # needs openimageio-tools installed (its config lists them)
 find_package(embree 3.13 CONFIG REQUIRED)
 find_package(Torch REQUIRED)  # libtorch-dev (CPU; a GPU is used when libtorch sees one)
-find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs dnn)
+find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs dnn calib3d)
 find_package(ONNX REQUIRED)  # libonnx-dev: canomap export --onnx writes the graph with its protobuf types
 find_path(STB_INCLUDE_DIR stb_image_write.h PATH_SUFFIXES stb REQUIRED)  # libstb-dev
 find_library(STB_LIBRARY stb REQUIRED)  # libblas.so.3: OpenBLAS through Debian's alternatives (install-deps.sh)
@@ -49,6 +49,7 @@ add_subdirectory(core)
 add_subdirectory(annotator)
 add_subdirectory(generator)
 add_subdirectory(trainer)
+add_subdirectory(inference)
 add_subdirectory(cli)
 
 if(CANOMAP_BUILD_TESTS)

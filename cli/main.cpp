@@ -7,7 +7,9 @@
 #include "canomap/annotator/annotate.hpp"
 #include "canomap/annotator/prepare.hpp"
 #include "canomap/generator/generate.hpp"
+#include "canomap/inference/infer.hpp"
 #include "canomap/trainer/train.hpp"
+#include "canomap/core/bundle.hpp"
 #include "canomap/core/error.hpp"
 #include "canomap/core/progress.hpp"
 #include "canomap/core/version.hpp"
@@ -153,6 +155,57 @@ int main(int argc, char** argv) {
   exportc->add_option("-o,--output", ex.output, "Model file (.cmap)")->required();
   exportc->add_option("--onnx", ex.onnx, "Also write the network as ONNX");
 
+  // infer and eval share the pose options.
+  auto add_pose_options = [](CLI::App* c, canomap::PoseOptions& p) {
+    c->add_flag("--paper", p.paper, "Algorithm 1 exactly as the paper states it (least squares on every kept match)");
+    c->add_option("--top-k", p.top_k, "Vertex candidates per pixel")->check(CLI::Range(1, 64))->capture_default_str();
+    c->add_option("--theta0", p.theta0, "Algorithm 1's max_dist: keep candidates nearer than this (unit embeddings: 0..2)")
+        ->check(CLI::Range(0.0, 2.0))->capture_default_str();
+    c->add_option("--theta1", p.theta1, "Algorithm 1's outlier_max_dist: keep candidates within this of the pixel's median")
+        ->check(CLI::Range(0.0, 2.0))->capture_default_str();
+    c->add_option("--inlier-threshold", p.inlier_fraction, "RANSAC inlier threshold as a fraction of the object's diameter")
+        ->check(CLI::Range(1e-4, 1.0))->capture_default_str();
+    c->add_option("--ransac-iterations", p.ransac_iterations, "Most minimal samples per RANSAC")->check(CLI::Range(1, 1000000))->capture_default_str();
+    c->add_flag("!--no-icp", p.icp, "Skip the point-to-plane ICP refinement against depth");
+    c->add_flag("!--no-mirror", p.mirror, "Do not test the symmetry-mapped matches");
+    c->add_option("--pixel-step", p.pixel_step, "Match every n-th pixel (0: one per network input pixel)")->check(CLI::Range(0, 64))->capture_default_str();
+    c->add_option("--centre-threshold", p.centre_threshold, "Instance centre heatmap threshold")->check(CLI::Range(0.01, 0.99))->capture_default_str();
+    c->add_option("--min-pixels", p.min_pixels, "Drop instances with fewer mask pixels")->check(CLI::Range(1, 100000000))->capture_default_str();
+    c->add_option("--seed", p.seed, "RANSAC seed")->capture_default_str();
+  };
+  canomap::InferOptions inf;
+  std::string inf_depth;
+  auto* infer = app.add_subcommand("infer", "Model + RGB(-D) images -> instances, canonical maps, object and part 6D poses");
+  infer->add_option("MODEL", inf.model, "Model file (.cmap) from canomap export")->required();
+  infer->add_option("INPUT", inf.input, "An RGB image, or a BOP split (or scene) folder")->required();
+  infer->add_option("-o,--output", inf.output, "Folder for the per-image JSON files and results.csv (BOP19)")->required();
+  infer->add_option("--depth", inf_depth, "With an image: its depth (16-bit PNG in --depth-scale mm, or EXR in metres); with a folder: 'sensor'");
+  infer->add_option("--depth-source", inf.depth_source, "With a folder: depth (rendered), sensor (Kinect-like) or none (RGB only)")
+      ->check(CLI::IsMember({"depth", "sensor", "none"}))->capture_default_str();
+  infer->add_option("--intrinsics", inf.intrinsics, "With an image: fx,fy,cx,cy, a camera.json or a scene_camera.json");
+  infer->add_option("--image-id", inf.image_id, "The scene_camera.json entry of the image (default: its file name)");
+  infer->add_option("--depth-scale", inf.depth_scale, "Millimetres per 16-bit depth unit (folders: BOP's per image)")->check(CLI::PositiveNumber);
+  infer->add_option("--parts", inf.parts, "parts.json: parts whose poses to report");
+  infer->add_option("--onnx", inf.onnx, "Run the network from this ONNX file with OpenCV's DNN module instead of libtorch");
+  infer->add_option("--viz", inf.viz, "Folder for overlays: predicted masks, canonical map, object and part axes");
+  infer->add_flag("--quiet", inf.quiet, "No progress bar");
+  add_pose_options(infer, inf.pose);
+
+  canomap::EvalOptions ev;
+  bool ev_fast = false;
+  auto* eval = app.add_subcommand("eval", "Model + held-out dataset -> segmentation, correspondence, object and part pose accuracy (report.md)");
+  eval->add_option("MODEL", ev.model, "Model file (.cmap)")->required();
+  eval->add_option("DATA", ev.data, "Dataset made by canomap generate (with its ground truth)")->required()->check(CLI::ExistingDirectory);
+  eval->add_option("-o,--output", ev.output, "Report folder: report.md, frames.csv, PNG plots")->required();
+  eval->add_option("--split", ev.split, "Split folder (default: the dataset's)");
+  eval->add_option("--parts", ev.parts, "parts.json (default: six patches around the extreme vertices)");
+  eval->add_option("--onnx", ev.onnx, "Run the network from this ONNX file with OpenCV's DNN module");
+  eval->add_option("--depth-source", ev.depth_source, "depth (rendered) or sensor (Kinect-like)")->check(CLI::IsMember({"depth", "sensor"}))->capture_default_str();
+  eval->add_option("--max-images", ev.max_images, "Score only the first N images (0: all)")->check(CLI::NonNegativeNumber);
+  eval->add_flag("--default-only", ev_fast, "Score the default method only (not the paper's, RGB-only and no-ICP variants)");
+  eval->add_flag("--quiet", ev.quiet, "No progress bar");
+  add_pose_options(eval, ev.pose);
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {
@@ -233,6 +286,20 @@ int main(int argc, char** argv) {
     if (*exportc) {
       canomap::exportModel(ex);
       std::printf("wrote %s\n", ex.output.c_str());
+      return 0;
+    }
+    if (*infer) {
+      if (!inf_depth.empty()) inf.depth = inf_depth;
+      const canomap::InferReport r = canomap::runInfer(inf);
+      std::printf("inferred %d image(s) into %s: %d instance(s), %d image(s) failed, %.1f ms per image\n", r.images, inf.output.c_str(), r.instances,
+                  r.failed_images, r.mean_ms);
+      return r.failed_images > 0 ? 1 : 0;
+    }
+    if (*eval) {
+      if (ev_fast) ev.paper = ev.rgb_only = ev.no_icp = false;
+      const canomap::EvalReport r = canomap::runEval(ev);
+      std::printf("evaluated %d images, %d targets: M1 %.1f%%, ADD-S 0.1d rigid %.1f%% deformed %.1f%%, MSSD %.3f, MSPD %.3f; report %s\n", r.images,
+                  r.instances, 100 * r.m1, 100 * r.adds_rigid, 100 * r.adds_deformed, r.mssd, r.mspd, (ev.output / "report.md").c_str());
       return 0;
     }
     if (*merge) {

@@ -1,6 +1,7 @@
 configure_file(src/version.cpp.in ${CMAKE_CURRENT_BINARY_DIR}/version.cpp @ONLY)
 
 add_library(canomap_core
+  src/bundle.cpp
   src/camera.cpp
   src/coco_rle.cpp
   src/error.cpp
@@ -15,11 +16,12 @@ add_library(canomap_core
   src/mesh_io_assimp.cpp
   src/mesh_io_gltf.cpp
   src/npy.cpp
+  src/plot.cpp
   src/progress.cpp
   src/threads.cpp
   ${CMAKE_CURRENT_BINARY_DIR}/version.cpp)
 target_include_directories(canomap_core PUBLIC include PRIVATE src)
 target_link_libraries(canomap_core
   PUBLIC Eigen3::Eigen nlohmann_json::nlohmann_json
-  PRIVATE CGAL::CGAL assimp::assimp nlohmann_json::nlohmann_json OpenImageIO::OpenImageIO ${STB_LIBRARY} nanoflann::nanoflann OpenSSL::Crypto ${CMAKE_DL_LIBS})
-target_include_directories(canomap_core SYSTEM PRIVATE ${STB_INCLUDE_DIR})
+  PRIVATE CGAL::CGAL assimp::assimp nlohmann_json::nlohmann_json OpenImageIO::OpenImageIO ${STB_LIBRARY} nanoflann::nanoflann OpenSSL::Crypto opencv_core opencv_imgproc opencv_imgcodecs ${CMAKE_DL_LIBS})
+target_include_directories(canomap_core SYSTEM PRIVATE ${STB_INCLUDE_DIR} ${OpenCV_INCLUDE_DIRS})

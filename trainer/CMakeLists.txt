@@ -1,6 +1,7 @@
 add_library(canomap_trainer
   src/dataset.cpp
   src/model.cpp
+  src/model_file.cpp
   src/plot.cpp
   src/replicas.cpp
   src/train.cpp)

@@ -10,6 +10,7 @@
 
 #include "canomap/annotator/raycast.hpp"
 #include "canomap/core/coco_rle.hpp"
+#include "canomap/core/bundle.hpp"
 #include "canomap/core/error.hpp"
 #include "canomap/core/files.hpp"
 #include "canomap/core/image.hpp"
@@ -69,24 +70,15 @@ fs::path sceneDir(const fs::path& data_dir, const std::string& split, int scene_
 std::string imageStem(int im_id) { return sixDigits(im_id); }
 
 DatasetObject loadDatasetObject(const fs::path& bundle, int obj_id) {
-  const fs::path info_file = bundle / "object.json";
-  JsonFields info(readJsonFile(info_file), info_file);
+  const ObjectBundle b = ObjectBundle::open(bundle);
   DatasetObject o;
   o.obj_id = obj_id;
-  o.bundle = fs::absolute(bundle);
-  o.name = info.string("name");
-  o.canonical_vertices = info.integer("vertex_count");
-  o.diameter_m = info.number("diameter_m");
-  const std::string mesh = info.object("render").string("mesh");
-  o.render = readPly(bundle / mesh);
-  NpyInfo npy;
-  o.render_to_canonical = readNpy<int32_t>(bundle / "render_to_canonical.npy", &npy);
-  if (int64_t(o.render_to_canonical.size()) != o.render.vertexCount())
-    throw InputError(bundle / "render_to_canonical.npy", "shape",
-                     std::to_string(o.render_to_canonical.size()) + " entries for " + std::to_string(o.render.vertexCount()) + " render vertices");
-  for (int32_t c : o.render_to_canonical)
-    if (c < 0 || c >= o.canonical_vertices)
-      throw InputError(bundle / "render_to_canonical.npy", "", "canonical vertex " + std::to_string(c) + " out of range");
+  o.bundle = b.dir();
+  o.name = b.name();
+  o.canonical_vertices = b.vertexCount();
+  o.diameter_m = b.diameterM();
+  o.render = b.renderMesh();
+  o.render_to_canonical = b.renderToCanonical(o.render.vertexCount());
   return o;
 }
 

@@ -13,6 +13,7 @@
 #include <thread>
 
 #include "blender_worker.hpp"
+#include "canomap/core/bundle.hpp"
 #include "canomap/core/error.hpp"
 #include "canomap/core/files.hpp"
 #include "canomap/core/image.hpp"
@@ -168,11 +169,12 @@ GenerateReport generateDataset(const GenerateOptions& o) {
   // Blender model descriptions (absolute paths).
   json blender_models = json::object();
   for (const DatasetObject& obj : models.objects) {
-    const json info = readJsonFile(obj.bundle / "object.json");
+    const ObjectBundle bundle = ObjectBundle::open(obj.bundle);
+    const json& info = bundle.info();
     json mats = json::array();
     for (const json& m : info.at("render").at("materials"))
       mats.push_back({{"base_color", m.at("base_color")}, {"texture", m.at("texture").is_null() ? json(nullptr) : json((obj.bundle / m.at("texture").get<std::string>()).string())}});
-    blender_models[obj.name] = {{"mesh", (obj.bundle / info.at("render").at("mesh").get<std::string>()).string()}, {"materials", mats}};
+    blender_models[obj.name] = {{"mesh", bundle.renderMeshPath().string()}, {"materials", mats}};
   }
   for (const auto& [name, mesh] : models.clutter)
     blender_models[name] = {{"mesh", fs::absolute(data / "canomap" / "clutter" / (name + ".ply")).string()}, {"materials", json::array({json::object()})}};

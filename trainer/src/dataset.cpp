@@ -8,6 +8,7 @@
 #include <cmath>
 #include <cstring>
 
+#include "canomap/core/bundle.hpp"
 #include "canomap/core/coco_rle.hpp"
 #include "canomap/core/error.hpp"
 #include "canomap/core/image.hpp"
@@ -27,64 +28,28 @@ uint64_t mixSeed(uint64_t a, uint64_t b) {
   return x ^ (x >> 31);
 }
 
-namespace {
-// float16 -> float by table: without F16C in the baseline ISA, g++ converts _Float16 through
-// libgcc's __extendhfsf2, which was 5% of a training step's cycles (perf, armadillo).
-const std::array<float, 65536>& halfTable() {
-  static const std::array<float, 65536> table = [] {
-    std::array<float, 65536> t{};
-    for (uint32_t i = 0; i < 65536; ++i) {
-      const uint16_t bits = uint16_t(i);
-      _Float16 h;
-      std::memcpy(&h, &bits, 2);
-      t[i] = float(h);
-    }
-    return t;
-  }();
-  return table;
-}
-}  // namespace
+void ObjectData::geodesicRow(int32_t a, float* out) const { geodesics->row(a, out); }
 
-void ObjectData::geodesicRow(int32_t a, float* out) const {
-  const uint16_t* row = geodesics->as<uint16_t>() + size_t(a) * size_t(vertices);
-  const auto& table = halfTable();
-  for (int64_t k = 0; k < vertices; ++k) out[k] = table[row[k]];
-}
+void ObjectData::geodesicRow(int32_t a, const int64_t* columns, int64_t n, float* out) const { geodesics->row(a, columns, n, out); }
 
-void ObjectData::geodesicRow(int32_t a, const int64_t* columns, int64_t n, float* out) const {
-  const uint16_t* row = geodesics->as<uint16_t>() + size_t(a) * size_t(vertices);
-  const auto& table = halfTable();
-  for (int64_t k = 0; k < n; ++k) out[k] = table[row[columns[k]]];
-}
-
-float ObjectData::geodesic(int32_t a, int32_t b) const { return halfTable()[geodesics->as<uint16_t>()[size_t(a) * size_t(vertices) + size_t(b)]]; }
+float ObjectData::geodesic(int32_t a, int32_t b) const { return geodesics->at(a, b); }
 
 std::shared_ptr<ObjectData> loadObjectData(const fs::path& bundle) {
   auto o = std::make_shared<ObjectData>();
-  const fs::path info_file = bundle / "object.json";
-  JsonFields info(readJsonFile(info_file), info_file);
-  o->name = info.string("name");
-  o->bundle = fs::absolute(bundle);
-  o->diameter_m = info.number("diameter_m");
-  o->vertices = info.integer("vertex_count");
-  NpyInfo phi_info;
-  o->phi = readNpy<float>(bundle / "lbo_basis.npy", &phi_info);
-  if (phi_info.shape.size() != 2 || phi_info.shape[0] != o->vertices)
-    throw InputError(bundle / "lbo_basis.npy", "shape", "expected [" + std::to_string(o->vertices) + ", K]");
-  o->K = int(phi_info.shape[1]);
-  if (fs::exists(bundle / "symmetry.npy")) o->symmetry = readNpy<int32_t>(bundle / "symmetry.npy");
-  o->geodesics = std::make_shared<MappedNpy>(MappedNpy::open(bundle / "geodesics.npy"));
-  if (o->geodesics->info().dtype != DType::Float16 || o->geodesics->info().shape != std::vector<int64_t>{o->vertices, o->vertices})
-    throw InputError(bundle / "geodesics.npy", "shape", "expected [N, N] float16 with N = " + std::to_string(o->vertices));
-  const TriangleMesh canonical = readPly(bundle / "canonical.ply");
+  const ObjectBundle b = ObjectBundle::open(bundle);
+  o->name = b.name();
+  o->bundle = b.dir();
+  o->diameter_m = b.diameterM();
+  o->vertices = b.vertexCount();
+  o->phi = b.lboBasis(&o->K);
+  o->symmetry = b.symmetry();
+  o->geodesics = b.geodesics();
+  const TriangleMesh canonical = b.canonicalMesh();
   o->canonical = canonical.vertices;
   o->faces = canonical.faces;
   if (!o->symmetry.empty()) {
-    JsonFields sym = info.object("symmetry");
-    const std::string axis_name = sym.string("plane_normal_axis");
-    const int axis = axis_name == "x" ? 0 : axis_name == "y" ? 1 : axis_name == "z" ? 2 : -1;
-    if (axis < 0) throw InputError(info_file, "symmetry.plane_normal_axis", "expected x, y or z, got " + axis_name);
-    const double centre = sym.numbers("plane_point", 3)[size_t(axis)];
+    const int axis = b.mirrorAxis();
+    const double centre = b.mirrorOffset();
     const PointKdTree tree(o->canonical);
     o->flip_map.resize(size_t(o->vertices));
     double residual = 0;

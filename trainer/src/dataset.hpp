@@ -10,6 +10,7 @@
 #include <string>
 #include <vector>
 
+#include "canomap/core/bundle.hpp"
 #include "canomap/core/mesh.hpp"
 #include "canomap/core/npy.hpp"
 
@@ -29,7 +30,7 @@ struct ObjectData {
   // diameter, armadillo: 1.5% vs 4.7%).
   std::vector<int32_t> flip_map;
   double flip_residual = 0;        // mean |reflect(v) - v_flip_map| / diameter
-  std::shared_ptr<MappedNpy> geodesics;  // [N, N] float16 metres
+  std::shared_ptr<const BundleGeodesics> geodesics;  // [N, N] float16 metres
   Vertices canonical;              // canonical.ply (for export)
   Faces faces;
   // Geodesic row of vertex a (metres) into out[0..N).

@@ -1,4 +1,4 @@
-// Training curves as a PNG (no plotting library in Debian's C++ stack that fits: a small rasterizer).
+// The validation's canonical-map PNG (curves: canomap/core/plot.hpp).
 #pragma once
 
 #include <array>
@@ -6,14 +6,9 @@
 #include <string>
 #include <vector>
 
-namespace canomap::trainer {
+#include "canomap/core/plot.hpp"
 
-struct Curve {
-  std::string name;
-  std::vector<double> x, y;
-};
-// One panel per group of curves, stacked vertically; each panel scales its own y axis.
-void plotCurves(const std::filesystem::path& png, const std::vector<std::pair<std::string, std::vector<Curve>>>& panels);
+namespace canomap::trainer {
 
 // One row per validation image: the input, the predicted canonical map (each foreground cell of
 // the stride-4 output coloured by its predicted vertex) and the ground truth at the annotated

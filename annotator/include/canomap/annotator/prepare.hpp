@@ -65,8 +65,4 @@ PrepareReport prepareObject(const std::filesystem::path& scan, const std::filesy
 // Metres per scan unit for "m", "cm", "mm"; throws InputError naming `--units` otherwise.
 double metresPerUnit(const std::string& units);
 
-// Human-readable summary of a bundle's object.json; with `verify`, checks every file's size
-// and SHA-256 and throws InputError naming the first file that does not match.
-std::string describeBundle(const std::filesystem::path& bundle_dir, bool verify = false);
-
 }  // namespace canomap

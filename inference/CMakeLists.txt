@@ -1,0 +1,15 @@
+add_library(canomap_inference
+  src/estimator.cpp
+  src/eval.cpp
+  src/frames.cpp
+  src/infer.cpp
+  src/matching.cpp
+  src/metrics.cpp
+  src/network.cpp
+  src/pose.cpp
+  src/results.cpp)
+target_include_directories(canomap_inference PUBLIC include PRIVATE src)
+target_link_libraries(canomap_inference
+  PUBLIC canomap_core
+  PRIVATE canomap_trainer canomap_annotator ${OpenCV_LIBS} BLAS::BLAS TBB::tbb nlohmann_json::nlohmann_json)
+target_include_directories(canomap_inference SYSTEM PRIVATE ${OpenCV_INCLUDE_DIRS})

@@ -1,0 +1,78 @@
+// `canomap infer` and `canomap eval`: a model file and RGB-D images -> instances, canonical maps,
+// object and part 6D poses (Algorithm 1 of the paper, and a default that goes beyond it), and
+// their accuracy on a held-out dataset. Methods and measured figures: docs/inference.md.
+#pragma once
+
+#include <cstdint>
+#include <filesystem>
+#include <string>
+#include <vector>
+
+namespace canomap {
+
+// How a frame's matches become poses.
+struct PoseOptions {
+  bool paper = false;        // Algorithm 1 as the paper states it (least squares on all kept matches)
+  int top_k = 5;             // candidates per pixel (Algorithm 1, step 1)
+  // Algorithm 1's masks, in embedding distance (unit vectors: 0..2): M0 keeps candidates nearer
+  // than theta0, M1 those within theta1 of the pixel's median candidate distance.
+  double theta0 = 0.5, theta1 = 0.1;
+  // Default method: RANSAC inlier threshold as a fraction of the object's diameter.
+  double inlier_fraction = 0.05;
+  int ransac_iterations = 1000;
+  bool mirror = true;        // also try the symmetry-mapped matches (objects with a mirror plane)
+  bool icp = true;           // point-to-plane ICP of the posed mesh against the instance's depth
+  bool use_depth = true;     // false: PnP from the pixels alone (also when a frame has no depth)
+  double pnp_reprojection_px = 6.0;
+  int pixel_step = 0;        // sample every n-th image pixel (0: one per network input pixel)
+  double centre_threshold = 0.3;  // instance centre heatmap peaks above this probability
+  int min_pixels = 40;       // smaller instances are dropped
+  int part_min_correspondences = 12;  // a part with fewer matched pixels is reported not visible
+  uint64_t seed = 0;
+};
+
+struct InferOptions {
+  std::filesystem::path model;   // .cmap from canomap export
+  std::filesystem::path onnx;    // optional: run the network from this ONNX file with OpenCV DNN
+  std::filesystem::path input;   // an RGB image, or a BOP split folder (scene folders with rgb/ depth/)
+  std::filesystem::path depth;   // with an image: its depth (16-bit PNG in depth_scale mm, or EXR in metres)
+  std::string depth_source = "depth";  // with a folder: depth (rendered) | sensor (the Kinect-like depth) | none
+  std::string intrinsics;        // with an image: "fx,fy,cx,cy", a camera.json or a scene_camera.json (with --image-id)
+  int image_id = -1;             // the scene_camera.json entry of the image (default: from its file name)
+  double depth_scale = 1.0;      // mm per 16-bit depth unit (folders: BOP's per-image depth_scale)
+  std::filesystem::path parts;   // parts.json
+  std::filesystem::path output;  // folder for per-image JSON and results.csv
+  std::filesystem::path viz;     // optional folder for the overlay PNGs
+  PoseOptions pose;
+  int threads = 0;
+  bool quiet = false;
+};
+
+struct InferReport {
+  int images = 0, failed_images = 0, instances = 0;
+  double mean_ms = 0;
+};
+InferReport runInfer(const InferOptions& options);
+
+struct EvalOptions {
+  std::filesystem::path model, onnx, data;  // data: a dataset folder made by canomap generate
+  std::string split;                        // default: the dataset's
+  std::filesystem::path parts;
+  std::filesystem::path output;             // report folder: report.md, frames.csv, PNG plots
+  std::string depth_source = "depth";
+  int max_images = 0;                       // 0: all
+  // Which variants to score (each one full pass over the images).
+  bool paper = true, rgb_only = true, no_icp = true;
+  PoseOptions pose;
+  int threads = 0;
+  bool quiet = false;
+};
+struct EvalReport {
+  int images = 0, instances = 0;
+  double m1 = 0;                // instances with mask IoU >= 0.5
+  double adds_rigid = 0, adds_deformed = 0;  // ADD-S recall at 10% of the diameter (default method)
+  double mssd = 0, mspd = 0;    // BOP's average recalls
+};
+EvalReport runEval(const EvalOptions& options);
+
+}  // namespace canomap

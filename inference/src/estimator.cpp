@@ -1,0 +1,441 @@
+#include "estimator.hpp"
+
+#include <Eigen/Eigenvalues>
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <numeric>
+#include <opencv2/imgproc.hpp>
+
+#include "canomap/core/error.hpp"
+#include "canomap/core/json_fields.hpp"
+#include "canomap/core/mesh_io.hpp"
+#include "matching.hpp"
+#include "pose.hpp"
+
+namespace canomap::inference {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+double msSince(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+}
+
+struct Peak {
+  double u = 0, v = 0, w = 1, h = 1;  // image pixels
+};
+
+// CenterNet decoding: local maxima (3x3) of the object's centre probability above the threshold.
+std::vector<Peak> centrePeaks(const OutputMaps& maps, int object, double threshold) {
+  std::vector<Peak> peaks;
+  const int c = maps.centreChannel(object), sc = maps.sizeChannel();
+  const double logit = std::log(threshold / (1 - threshold));
+  const InputTransform& t = maps.transform();
+  for (int j = 0; j < maps.height(); ++j)
+    for (int i = 0; i < maps.width(); ++i) {
+      const float v = maps.at(c, j, i);
+      if (v < logit) continue;
+      bool is_max = true;
+      for (int dj = -1; dj <= 1 && is_max; ++dj)
+        for (int di = -1; di <= 1 && is_max; ++di) {
+          const int jj = j + dj, ii = i + di;
+          if ((di || dj) && jj >= 0 && ii >= 0 && jj < maps.height() && ii < maps.width())
+            is_max = maps.at(c, jj, ii) < v || (maps.at(c, jj, ii) == v && (dj > 0 || (dj == 0 && di > 0)));
+        }
+      if (!is_max) continue;
+      Peak p;
+      const double x = (i + 0.5) * 4 - 0.5, y = (j + 0.5) * 4 - 0.5;  // map cell centre in input pixels
+      p.u = (x - t.tx) / t.scale;
+      p.v = (y - t.ty) / t.scale;
+      p.w = std::max(4.0, maps.at(sc, j, i) * maps.inputWidth() / t.scale);
+      p.h = std::max(4.0, maps.at(sc + 1, j, i) * maps.inputHeight() / t.scale);
+      peaks.push_back(p);
+    }
+  return peaks;
+}
+
+Points toPoints(const std::vector<Eigen::Vector3d>& v) {
+  Points p(3, Eigen::Index(v.size()));
+  for (size_t i = 0; i < v.size(); ++i) p.col(Eigen::Index(i)) = v[i];
+  return p;
+}
+
+// The rotation of a part can be fitted when its matched model points span a plane, not a line.
+bool wellSpread(const Points& model, double min_extent_m) {
+  if (model.cols() < 3) return false;
+  const Eigen::Vector3d mean = model.rowwise().mean();
+  const Eigen::Matrix3d cov = (model.colwise() - mean) * (model.colwise() - mean).transpose() / double(model.cols());
+  const Eigen::Vector3d ev = Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(cov, Eigen::EigenvaluesOnly).eigenvalues();
+  return std::sqrt(std::max(0.0, ev[1])) > min_extent_m;
+}
+
+}  // namespace
+
+std::vector<std::vector<Part>> readParts(const fs::path& file, const ModelFile& model) {
+  std::vector<std::vector<Part>> parts(model.objects.size());
+  if (file.empty()) return parts;
+  JsonFields top(readJsonFile(file), file);
+  top.integer("version", 1, 1, 1);
+  const std::string object = top.string("object", model.objects[0].name);
+  int o = -1;
+  for (size_t i = 0; i < model.objects.size(); ++i)
+    if (model.objects[i].name == object) o = int(i);
+  if (o < 0) top.fail("object", "'" + object + "' is not an object of the model " + model.path.string());
+  const int64_t n = model.objects[size_t(o)].vertex_count;
+  size_t k = 0;
+  for (JsonFields p : top.objects("parts")) {
+    Part part;
+    part.name = p.string("name");
+    const nlohmann::json& v = p.raw("vertices");
+    if (!v.is_array() || v.empty()) p.fail("vertices", "expected a non-empty array of canonical vertex ids");
+    for (const auto& id : v) {
+      if (!id.is_number_integer()) p.fail("vertices", "expected integer vertex ids");
+      const int64_t i = id.get<int64_t>();
+      if (i < 0 || i >= n) p.fail("vertices", "vertex " + std::to_string(i) + " outside the mesh's " + std::to_string(n) + " vertices");
+      part.vertices.push_back(int32_t(i));
+    }
+    if (p.has("seed_vertices")) p.raw("seed_vertices");
+    if (p.has("geodesic_radius_m")) p.number("geodesic_radius_m");
+    p.finish();
+    std::sort(part.vertices.begin(), part.vertices.end());
+    part.vertices.erase(std::unique(part.vertices.begin(), part.vertices.end()), part.vertices.end());
+    for (int32_t i : part.vertices) part.centroid += model.objects[size_t(o)].vertices.row(i).transpose();
+    part.centroid /= double(part.vertices.size());
+    parts[size_t(o)].push_back(std::move(part));
+    ++k;
+  }
+  top.finish();
+  return parts;
+}
+
+Estimator::Estimator(const fs::path& cmap, const fs::path& onnx, const fs::path& parts_file) : model_(readModelFile(cmap)) {
+  network_ = onnx.empty() ? openTorchNetwork(model_) : openOnnxNetwork(onnx, model_);
+  parts_ = readParts(parts_file, model_);
+  for (const ModelObject& o : model_.objects) {
+    normals_.push_back(vertexNormals(o.vertices, o.faces));
+    const Eigen::Vector3d lo = o.vertices.colwise().minCoeff(), hi = o.vertices.colwise().maxCoeff();
+    std::vector<cv::Vec3b> c(size_t(o.vertex_count));
+    for (int64_t i = 0; i < o.vertex_count; ++i)
+      for (int k = 0; k < 3; ++k) c[size_t(i)][2 - k] = uint8_t(std::lround(255 * (o.vertices(i, k) - lo[k]) / std::max(1e-12, hi[k] - lo[k])));
+    colours_.push_back(std::move(c));
+  }
+}
+
+FrameResult Estimator::run(const Frame& frame, const PoseOptions& o) const {
+  double network_ms = 0;
+  const OutputMaps maps = predict(frame, &network_ms);
+  FrameResult result = solve(frame, maps, o);
+  result.network_ms = network_ms;
+  return result;
+}
+
+OutputMaps Estimator::predict(const Frame& frame, double* ms) const {
+  const auto t0 = std::chrono::steady_clock::now();
+  InputTransform transform;
+  const std::vector<float> input = networkInput(frame.bgr, model_, &transform);
+  OutputMaps maps(network_->run(input), model_, transform);
+  if (ms) *ms = msSince(t0);
+  return maps;
+}
+
+FrameResult Estimator::solve(const Frame& frame, const OutputMaps& maps, const PoseOptions& o) const {
+  FrameResult result;
+  const int width = frame.bgr.cols, height = frame.bgr.rows;
+  const bool have_depth = o.use_depth && !frame.depth_m.pixels.empty();
+  if (!frame.depth_m.pixels.empty() && (frame.depth_m.width != width || frame.depth_m.height != height))
+    throw Error("the depth image is " + std::to_string(frame.depth_m.width) + "x" + std::to_string(frame.depth_m.height) + ", the colour image " +
+                std::to_string(width) + "x" + std::to_string(height));
+  const InputTransform& transform = maps.transform();
+  auto t0 = std::chrono::steady_clock::now();
+
+  // Per-pixel class (segmentation logits read at every image pixel) and instance assignment.
+  const int C = model_.objectCount(), D = model_.embedding_dim;
+  std::vector<int8_t> cls(size_t(width) * height, 0);
+  std::vector<float> logits(size_t(C) + 1);
+  for (int v = 0; v < height; ++v)
+    for (int u = 0; u < width; ++u) {
+      maps.sample(u, v, 0, C + 1, logits.data());
+      cls[size_t(v) * width + u] = int8_t(std::max_element(logits.begin(), logits.end()) - logits.begin());
+    }
+  const int step = o.pixel_step > 0 ? o.pixel_step : std::max(1, int(std::lround(1.0 / transform.scale)));
+
+  for (int obj = 0; obj < C; ++obj) {
+    const std::vector<Peak> peaks = centrePeaks(maps, obj, o.centre_threshold);
+    const size_t instances = std::max<size_t>(1, peaks.size());
+    std::vector<InstanceResult> found(instances);
+    for (int v = 0; v < height; ++v)
+      for (int u = 0; u < width; ++u) {
+        if (cls[size_t(v) * width + u] != obj + 1) continue;
+        size_t best = 0;
+        double best_d = 1e300;
+        for (size_t k = 0; k < peaks.size(); ++k) {
+          const double du = (u - peaks[k].u) / peaks[k].w, dv = (v - peaks[k].v) / peaks[k].h, d = du * du + dv * dv;
+          if (d < best_d) best_d = d, best = k;
+        }
+        InstanceResult& inst = found[best];
+        if (inst.mask.empty()) inst.mask.assign(size_t(width) * height, 0);
+        inst.mask[size_t(v) * width + u] = 1;
+        ++inst.mask_pixels;
+        if (u % step == 0 && v % step == 0) inst.pixels.emplace_back(u, v);
+      }
+    for (InstanceResult& inst : found) {
+      if (inst.mask_pixels < o.min_pixels || inst.pixels.size() < 3) continue;
+      inst.object = obj;
+      result.instances.push_back(std::move(inst));
+    }
+  }
+
+  result.decode_ms = msSince(t0);
+
+  for (InstanceResult& inst : result.instances) {
+    const ModelObject& object = model_.objects[size_t(inst.object)];
+    // Step 1: the top-K vertices of every sampled pixel's unit embedding.
+    t0 = std::chrono::steady_clock::now();
+    const int64_t P = int64_t(inst.pixels.size());
+    std::vector<float> queries(size_t(P) * D);
+    for (int64_t p = 0; p < P; ++p) {
+      float* e = queries.data() + p * D;
+      maps.sample(inst.pixels[size_t(p)].x(), inst.pixels[size_t(p)].y(), maps.embeddingChannel(), D, e);
+      float n = 0;
+      for (int d = 0; d < D; ++d) n += e[d] * e[d];
+      n = std::max(1e-6f, std::sqrt(n));
+      for (int d = 0; d < D; ++d) e[d] /= n;
+    }
+    const int K = std::clamp(o.top_k, 1, int(object.vertex_count));
+    std::vector<int32_t> index(size_t(P) * K);
+    std::vector<float> distance(size_t(P) * K);
+    topKNearest(queries.data(), P, object.embeddings.data(), object.vertex_count, D, K, index.data(), distance.data());
+    inst.pixel_vertex.resize(size_t(P));
+    for (int64_t p = 0; p < P; ++p) inst.pixel_vertex[size_t(p)] = index[size_t(p) * K];
+    result.matching_ms += msSince(t0);
+
+    t0 = std::chrono::steady_clock::now();
+    // Steps 2-3: the masks M0, M1 and, per kept pixel, its observed point and model point.
+    std::vector<Eigen::Vector3d> observed, model_pts, mirror_pts;
+    std::vector<Eigen::Vector2d> pixel_xy;
+    std::vector<int32_t> match_vertex;  // nearest kept candidate (default) per correspondence
+    std::vector<std::vector<int32_t>> kept_candidates;
+    std::vector<float> sorted(static_cast<size_t>(K));
+    for (int64_t p = 0; p < P; ++p) {
+      const Eigen::Vector2i px = inst.pixels[size_t(p)];
+      double z = 0;
+      if (have_depth) {
+        z = frame.depth_m.at(px.x(), px.y());
+        if (!(z > 0) || !std::isfinite(z)) continue;
+      }
+      const float* dist = distance.data() + p * K;
+      std::copy_n(dist, K, sorted.begin());
+      std::nth_element(sorted.begin(), sorted.begin() + K / 2, sorted.end());
+      const float median = sorted[size_t(K / 2)];
+      // The paper's masks M0 and M1 decide which candidates count; the default method takes each
+      // pixel's nearest vertex and leaves outliers to RANSAC (distances depend on the training's
+      // temperature, so a fixed theta0 is a per-model tuning knob).
+      std::vector<int32_t> kept;
+      for (int k = 0; k < K; ++k)
+        if (!o.paper || (dist[k] < o.theta0 && dist[k] - median < o.theta1)) kept.push_back(index[size_t(p) * K + k]);
+      if (kept.empty()) continue;
+      Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+      for (int32_t v : kept) mean += object.vertices.row(v).transpose();
+      mean /= double(kept.size());
+      const int32_t nearest = kept.front();
+      if (o.paper) model_pts.push_back(mean);
+      else model_pts.push_back(object.vertices.row(nearest).transpose());
+      if (!object.symmetry.empty()) mirror_pts.push_back(object.vertices.row(object.symmetry[size_t(nearest)]).transpose());
+      observed.push_back(have_depth ? Eigen::Vector3d(z * frame.camera.rayDirection(px.x(), px.y())) : Eigen::Vector3d::Zero());
+      pixel_xy.emplace_back(px.x(), px.y());
+      match_vertex.push_back(nearest);
+      kept_candidates.push_back(std::move(kept));
+    }
+    inst.correspondences = int(model_pts.size());
+    const double threshold = o.inlier_fraction * object.diameter_m;
+    std::vector<int> inliers;
+    bool use_mirror = false;
+    if (inst.correspondences >= 3) {
+      const Points M = toPoints(model_pts), X = toPoints(observed);
+      if (!have_depth) {
+        // RGB only: PnP on pixel -> vertex pairs (the mirrored set tried as well).
+        inst.rgb_only = true;
+        inst.method = "pnp";
+        PnpResult best = ransacPnp(M, pixel_xy, frame.camera, o.pnp_reprojection_px, o.ransac_iterations, o.seed);
+        if (o.mirror && !mirror_pts.empty()) {
+          PnpResult m = ransacPnp(toPoints(mirror_pts), pixel_xy, frame.camera, o.pnp_reprojection_px, o.ransac_iterations, o.seed);
+          if (m.ok && (!best.ok || m.inliers.size() > best.inliers.size())) best = m, use_mirror = true;
+        }
+        if (best.ok) {
+          inst.ok = true;
+          inst.T_cam_obj = best.T;
+          inliers = best.inliers;
+          inst.rms_px = best.rms_px;
+        }
+      } else if (o.paper) {
+        inst.method = "paper";
+        Pose T;
+        if (fitRigid(M, X, T)) {
+          inst.ok = true;
+          inst.T_cam_obj = T;
+          for (int i = 0; i < inst.correspondences; ++i)
+            if ((T * Eigen::Vector3d(M.col(i)) - X.col(i)).norm() < threshold) inliers.push_back(i);
+          double s = 0;
+          for (int i = 0; i < inst.correspondences; ++i) s += (T * Eigen::Vector3d(M.col(i)) - X.col(i)).squaredNorm();
+          inst.rms_m = std::sqrt(s / inst.correspondences);
+        }
+      } else {
+        inst.method = "ransac";
+        RansacOptions ro;
+        ro.inlier_threshold_m = threshold;
+        ro.max_iterations = o.ransac_iterations;
+        ro.seed = o.seed;
+        RansacResult best = ransacRigid(M, X, ro);
+        if (o.mirror && !mirror_pts.empty()) {
+          RansacResult m = ransacRigid(toPoints(mirror_pts), X, ro);
+          if (m.ok && (!best.ok || m.inliers.size() > best.inliers.size())) best = m, use_mirror = true;
+        }
+        if (best.ok) {
+          inst.ok = true;
+          inst.T_cam_obj = best.T;
+          inliers = best.inliers;
+          inst.rms_m = best.rms_m;
+          if (o.icp) {
+            // Every depth pixel of the instance's mask, on the sampling grid, against the mesh.
+            std::vector<Eigen::Vector3d> cloud;
+            for (const Eigen::Vector2i& px : inst.pixels) {
+              const double z = frame.depth_m.at(px.x(), px.y());
+              if (z > 0 && std::isfinite(z)) cloud.push_back(z * frame.camera.rayDirection(px.x(), px.y()));
+            }
+            IcpOptions io;
+            io.max_distance_m = 2 * threshold;
+            int pairs = 0;
+            double rms = 0;
+            const Pose refined = refineIcp(object.vertices, normals_[size_t(inst.object)], toPoints(cloud), inst.T_cam_obj, io, &rms, &pairs);
+            // Keep the refinement only when it did not wander off (it must keep most of its pairs).
+            if (pairs >= int(0.5 * double(cloud.size())) && (refined.translation() - inst.T_cam_obj.translation()).norm() < 2 * threshold) {
+              inst.T_cam_obj = refined;
+              inst.icp_rms_m = rms;
+              inst.method = "ransac+icp";
+            }
+          }
+        }
+      }
+    }
+    inst.mirrored = use_mirror;
+    inst.inliers = int(inliers.size());
+    inst.score = inst.correspondences > 0 ? double(inst.inliers) / inst.correspondences : 0;
+
+    // Step 5: part poses from the matches whose vertices lie in each part.
+    for (const Part& part : parts_[size_t(inst.object)]) {
+      PartResult pr;
+      pr.name = part.name;
+      auto in_part = [&](int32_t v) { return std::binary_search(part.vertices.begin(), part.vertices.end(), v); };
+      std::vector<Eigen::Vector3d> pm, px3;
+      std::vector<Eigen::Vector2d> pxy;
+      for (size_t i = 0; i < match_vertex.size(); ++i) {
+        if (o.paper) {
+          Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+          int n = 0;
+          for (int32_t v : kept_candidates[i])
+            if (in_part(v)) mean += object.vertices.row(v).transpose(), ++n;
+          if (n == 0) continue;
+          pm.push_back(mean / n);
+        } else {
+          const int32_t v = use_mirror ? object.symmetry[size_t(match_vertex[i])] : match_vertex[i];
+          if (!in_part(v)) continue;
+          pm.push_back(object.vertices.row(v).transpose());
+        }
+        px3.push_back(observed[i]);
+        pxy.push_back(pixel_xy[i]);
+      }
+      pr.correspondences = int(pm.size());
+      Pose fitted = inst.T_cam_obj;
+      bool own_fit = false;
+      if (inst.ok && pr.correspondences >= o.part_min_correspondences) {
+        const Points M = toPoints(pm), X = toPoints(px3);
+        if (inst.rgb_only) {
+          const PnpResult r = ransacPnp(M, pxy, frame.camera, o.pnp_reprojection_px, o.ransac_iterations, o.seed);
+          if (r.ok) fitted = r.T, own_fit = true, pr.inliers = int(r.inliers.size());
+        } else if (o.paper) {
+          Pose T;
+          if (fitRigid(M, X, T)) fitted = T, own_fit = true, pr.inliers = pr.correspondences;
+        } else {
+          RansacOptions ro;
+          ro.inlier_threshold_m = threshold;
+          ro.max_iterations = o.ransac_iterations;
+          ro.seed = o.seed + 1;
+          const RansacResult r = ransacRigid(M, X, ro);
+          if (r.ok && int(r.inliers.size()) >= o.part_min_correspondences / 2) fitted = r.T, own_fit = true, pr.inliers = int(r.inliers.size());
+        }
+        if (own_fit) {
+          std::vector<Eigen::Vector3d> in;
+          for (int i = 0; i < pr.correspondences; ++i)
+            if ((fitted * pm[size_t(i)] - px3[size_t(i)]).norm() < threshold || o.paper || inst.rgb_only) in.push_back(pm[size_t(i)]);
+          pr.has_fitted_rotation = !o.paper && wellSpread(toPoints(in), 0.05 * object.diameter_m);
+          pr.R_fitted = fitted.linear();
+        }
+      }
+      pr.visible = own_fit;
+      // Origin: the part's centroid carried by its own fit (or the object's when it has none);
+      // orientation: the object's, as in the paper.
+      pr.T_cam_part.linear() = inst.T_cam_obj.linear();
+      pr.T_cam_part.translation() = fitted * part.centroid;
+      inst.parts.push_back(pr);
+    }
+    result.pose_ms += msSince(t0);
+  }
+  return result;
+}
+
+void writeOverlay(const fs::path& png, const Frame& frame, const FrameResult& result, const Estimator& estimator) {
+  const int W = frame.bgr.cols, H = frame.bgr.rows;
+  cv::Mat masks = frame.bgr.clone(), canon(H, W, CV_8UC3, cv::Scalar(40, 40, 40)), axes = frame.bgr.clone();
+  const cv::Scalar palette[] = {{60, 200, 60}, {200, 120, 40}, {40, 120, 220}, {200, 60, 200}, {60, 200, 220}};
+  for (size_t k = 0; k < result.instances.size(); ++k) {
+    const InstanceResult& inst = result.instances[k];
+    const cv::Scalar c = palette[k % 5];
+    for (int v = 0; v < H; ++v)
+      for (int u = 0; u < W; ++u)
+        if (inst.mask[size_t(v) * W + u]) {
+          cv::Vec3b& p = masks.at<cv::Vec3b>(v, u);
+          for (int ch = 0; ch < 3; ++ch) p[ch] = uint8_t(0.45 * p[ch] + 0.55 * c[ch]);
+        }
+    const auto& colours = estimator.vertexColours(inst.object);
+    const int r = std::max(1, int(std::lround(W / 640.0 * 2)));
+    for (size_t i = 0; i < inst.pixels.size(); ++i) {
+      const Eigen::Vector2i px = inst.pixels[i];
+      cv::rectangle(canon, cv::Point(px.x() - r / 2, px.y() - r / 2), cv::Point(px.x() + r - r / 2, px.y() + r - r / 2),
+                    cv::Scalar(colours[size_t(inst.pixel_vertex[i])]), cv::FILLED);
+    }
+    if (!inst.ok) continue;
+    const double d = estimator.model().objects[size_t(inst.object)].diameter_m;
+    auto draw_axes = [&](const Pose& T, double length, int thickness) {
+      const Eigen::Vector3d o = T.translation();
+      if (o.z() <= 1e-3) return;
+      const Eigen::Vector2d p0 = frame.camera.project(o);
+      const cv::Scalar colour[3] = {{0, 0, 255}, {0, 200, 0}, {255, 0, 0}};  // x red, y green, z blue (BGR)
+      for (int a = 0; a < 3; ++a) {
+        const Eigen::Vector3d e = o + length * T.linear().col(a);
+        if (e.z() <= 1e-3) continue;
+        const Eigen::Vector2d p1 = frame.camera.project(e);
+        cv::line(axes, cv::Point2d(p0.x(), p0.y()), cv::Point2d(p1.x(), p1.y()), colour[a], thickness, cv::LINE_AA);
+      }
+    };
+    draw_axes(inst.T_cam_obj, 0.3 * d, std::max(1, W / 320));
+    for (const PartResult& part : inst.parts) {
+      draw_axes(part.T_cam_part, 0.1 * d, 1);
+      const Eigen::Vector3d o = part.T_cam_part.translation();
+      if (o.z() > 1e-3) {
+        const Eigen::Vector2d p = frame.camera.project(o);
+        cv::circle(axes, cv::Point2d(p.x(), p.y()), 3, part.visible ? cv::Scalar(0, 255, 255) : cv::Scalar(128, 128, 128), cv::FILLED);
+      }
+    }
+  }
+  cv::Mat row;
+  cv::hconcat(std::vector<cv::Mat>{masks, canon, axes}, row);
+  cv::Mat rgb;
+  cv::cvtColor(row, rgb, cv::COLOR_BGR2RGB);
+  RgbImage out(rgb.cols, rgb.rows);
+  for (int v = 0; v < rgb.rows; ++v) std::memcpy(out.at(0, v), rgb.ptr(v), size_t(rgb.cols) * 3);
+  writePng(png, out);
+}
+
+}  // namespace canomap::inference

@@ -1,0 +1,96 @@
+// One RGB(-D) frame -> instances with their masks, canonical maps, object and part poses.
+// Algorithm 1 of the paper (--paper) and the default method that goes beyond it (RANSAC,
+// mirror test, ICP against depth, fitted part orientations, PnP without depth): docs/inference.md.
+#pragma once
+
+#include <cstdint>
+#include <filesystem>
+#include <memory>
+#include <opencv2/core.hpp>
+#include <string>
+#include <vector>
+
+#include "canomap/core/camera.hpp"
+#include "canomap/core/image.hpp"
+#include "canomap/inference/infer.hpp"
+#include "network.hpp"
+
+namespace canomap::inference {
+
+struct Part {
+  std::string name;
+  std::vector<int32_t> vertices;  // canonical vertex ids, ascending
+  Eigen::Vector3d centroid = Eigen::Vector3d::Zero();  // of the part's vertices (the part frame's origin)
+};
+// parts.json (DESIGN.md), checked against the model's objects: parts[o] for object o.
+std::vector<std::vector<Part>> readParts(const std::filesystem::path& file, const ModelFile& model);
+
+struct Frame {
+  cv::Mat bgr;              // 8-bit colour image
+  Plane<float> depth_m;     // same size, metres, 0 = no reading; empty for RGB-only input
+  CameraIntrinsics camera;  // of this image's resolution
+};
+
+struct PartResult {
+  std::string name;
+  Pose T_cam_part = Pose::Identity();  // origin: the part's centroid; orientation: the object's
+  bool visible = false;                // enough correspondences in the part to fit it
+  int correspondences = 0;             // pixels matched into the part
+  int inliers = 0;                     // of its own fit
+  bool has_fitted_rotation = false;    // the part's correspondences are spread enough to orient it
+  Eigen::Matrix3d R_fitted = Eigen::Matrix3d::Identity();
+};
+
+struct InstanceResult {
+  int object = 0;  // index into the model's objects
+  bool ok = false;  // a pose was found
+  Pose T_cam_obj = Pose::Identity();
+  std::string method;  // paper | ransac | ransac+icp | pnp
+  bool rgb_only = false;
+  bool mirrored = false;  // the symmetry-mapped correspondences fitted better
+  int correspondences = 0, inliers = 0;
+  double rms_m = 0, rms_px = 0, score = 0;
+  double icp_rms_m = -1;
+  int mask_pixels = 0;
+  std::vector<uint8_t> mask;  // image-sized, 1 inside the instance
+  // The sampled pixels and their nearest vertex (as matched, before any mirror), for overlays
+  // and correspondence metrics.
+  std::vector<Eigen::Vector2i> pixels;
+  std::vector<int32_t> pixel_vertex;
+  std::vector<PartResult> parts;
+};
+
+struct FrameResult {
+  std::vector<InstanceResult> instances;
+  double network_ms = 0, decode_ms = 0, matching_ms = 0, pose_ms = 0;  // decode: masks and instances from the maps
+};
+
+class Estimator {
+ public:
+  // `onnx` empty: the network runs on libtorch from the model file.
+  Estimator(const std::filesystem::path& cmap, const std::filesystem::path& onnx, const std::filesystem::path& parts);
+  FrameResult run(const Frame& frame, const PoseOptions& options) const;  // predict, then solve
+  // The network's maps for a frame (*ms: its time), and the instances and poses from them: eval
+  // solves one prediction with several PoseOptions.
+  OutputMaps predict(const Frame& frame, double* ms = nullptr) const;
+  FrameResult solve(const Frame& frame, const OutputMaps& maps, const PoseOptions& options) const;
+  const ModelFile& model() const { return model_; }
+  const std::vector<std::vector<Part>>& parts() const { return parts_; }
+  void setParts(std::vector<std::vector<Part>> parts) { parts_ = std::move(parts); }
+  std::string backend() const { return network_->name(); }
+  // A colour per canonical vertex of object o (its position in the object's box as RGB): a
+  // surface point keeps its colour in every view.
+  const std::vector<cv::Vec3b>& vertexColours(int o) const { return colours_[size_t(o)]; }
+
+ private:
+  ModelFile model_;
+  std::unique_ptr<Network> network_;
+  std::vector<std::vector<Part>> parts_;
+  std::vector<Vertices> normals_;
+  std::vector<std::vector<cv::Vec3b>> colours_;
+};
+
+// The side-by-side PNG of --viz: predicted masks, canonical map colours, object and part axes.
+void writeOverlay(const std::filesystem::path& png, const Frame& frame, const FrameResult& result, const Estimator& estimator);
+
+}  // namespace canomap::inference

@@ -1,0 +1,501 @@
+// `canomap eval`: a model on a held-out dataset with exact ground truth (canomap generate's):
+// segmentation (M1), correspondences, object poses (ADD-S, ADD, MSSD, MSPD, rotation and
+// translation errors) and part positions, per method variant and for rigid and deformed targets.
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <map>
+#include <numeric>
+#include <opencv2/imgproc.hpp>
+#include <sstream>
+
+#include "canomap/annotator/annotate.hpp"
+#include "canomap/core/bundle.hpp"
+#include "canomap/core/error.hpp"
+#include "canomap/core/files.hpp"
+#include "canomap/core/frame_spec.hpp"
+#include "canomap/core/image.hpp"
+#include "canomap/core/json_fields.hpp"
+#include "canomap/core/kdtree.hpp"
+#include "canomap/core/plot.hpp"
+#include "canomap/core/progress.hpp"
+#include "canomap/inference/infer.hpp"
+#include "estimator.hpp"
+#include "frames.hpp"
+#include "metrics.hpp"
+
+namespace canomap {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+using namespace inference;
+
+namespace {
+
+struct Variant {
+  std::string name;
+  PoseOptions options;
+};
+
+// One ground-truth target of a frame, scored under every variant.
+struct TargetScore {
+  int scene_id = 0, im_id = 0, gt_id = 0, obj_id = 0;
+  bool deformed = false;
+  double visib_fract = 0;
+  int px_visib = 0;
+  double iou = 0;
+  double corr_median = -1, corr_gps = -1;  // geodesic error / diameter of the matched pixels
+  int corr_points = 0;
+  std::vector<double> adds, add, mssd, mspd, rot_deg, trans_m;  // per variant (+inf: no estimate)
+  std::vector<std::vector<double>> part_err_m;                   // per variant, per part
+  std::vector<std::vector<uint8_t>> part_visible;
+  std::string frame_name;
+};
+
+double median(std::vector<double> v) {
+  if (v.empty()) return NAN;
+  std::nth_element(v.begin(), v.begin() + long(v.size() / 2), v.end());
+  return v[v.size() / 2];
+}
+
+double fraction(const std::vector<double>& v, double below) {
+  if (v.empty()) return NAN;
+  return double(std::count_if(v.begin(), v.end(), [&](double e) { return e < below; })) / double(v.size());
+}
+
+std::string pct(double f) {
+  char b[32];
+  if (std::isnan(f)) return "-";
+  std::snprintf(b, sizeof b, "%.1f%%", 100 * f);
+  return b;
+}
+std::string num(double v, const char* fmt = "%.1f") {
+  char b[32];
+  if (std::isnan(v) || std::isinf(v)) return "-";
+  std::snprintf(b, sizeof b, fmt, v);
+  return b;
+}
+
+// Parts to score when no parts.json is given: six surface patches, the vertices within 10% of
+// the diameter (geodesic) of the extreme vertex along each canonical axis.
+std::vector<Part> defaultParts(const ModelObject& o, const BundleGeodesics& geo) {
+  std::vector<Part> parts;
+  const char* names[6] = {"+x", "-x", "+y", "-y", "+z", "-z"};
+  for (int k = 0; k < 6; ++k) {
+    Eigen::Index seed = 0;
+    if (k % 2 == 0) o.vertices.col(k / 2).maxCoeff(&seed);
+    else o.vertices.col(k / 2).minCoeff(&seed);
+    Part p;
+    p.name = std::string("extreme ") + names[k];
+    std::vector<float> row(static_cast<size_t>(o.vertex_count));
+    geo.row(int32_t(seed), row.data());
+    for (int64_t v = 0; v < o.vertex_count; ++v)
+      if (row[size_t(v)] <= 0.1 * o.diameter_m) p.vertices.push_back(int32_t(v));
+    for (int32_t v : p.vertices) p.centroid += o.vertices.row(v).transpose();
+    p.centroid /= double(p.vertices.size());
+    parts.push_back(p);
+  }
+  return parts;
+}
+
+// Canonical vertex positions of a (possibly deformed) target: each canonical vertex moves as the
+// render vertex nearest to it at rest does.
+Vertices deformedCanonical(const Vertices& canonical, const Vertices& render_rest, const Vertices& render_now, const PointKdTree& render_tree) {
+  Vertices out = canonical;
+  for (Eigen::Index i = 0; i < canonical.rows(); ++i) {
+    const int r = render_tree.nearest(canonical.row(i).transpose());
+    out.row(i) += render_now.row(r) - render_rest.row(r);
+  }
+  return out;
+}
+
+}  // namespace
+
+EvalReport runEval(const EvalOptions& o) {
+  if (o.output.empty()) throw InputError("", "-o", "a report folder is required");
+  Estimator est(o.model, o.onnx, o.parts);
+  const ModelFile& model = est.model();
+  const fs::path objects_file = o.data / "canomap" / "objects.json";
+  if (!fs::exists(objects_file)) throw InputError(objects_file, "", "missing: eval needs a dataset made by canomap generate (its ground truth)");
+  JsonFields top(readJsonFile(objects_file), objects_file);
+  const std::string split = o.split.empty() ? top.object("settings").string("split", "train_pbr") : o.split;
+  const DatasetModels models = loadDatasetModels(o.data);
+
+  // Dataset obj_id -> model object; per model object its bundle's geodesics and the render mesh tree.
+  std::map<int, int> model_index;
+  struct ObjectGt {
+    std::shared_ptr<const BundleGeodesics> geodesics;
+    std::unique_ptr<PointKdTree> render_tree, model_tree;
+    const DatasetObject* dataset = nullptr;
+  };
+  std::vector<ObjectGt> gt_objects(model.objects.size());
+  for (const DatasetObject& d : models.objects)
+    for (size_t i = 0; i < model.objects.size(); ++i)
+      if (model.objects[i].name == d.name) {
+        if (d.canonical_vertices != model.objects[i].vertex_count)
+          throw InputError(d.bundle / "object.json", "vertex_count", "the dataset's bundle of " + d.name + " is not the model's mesh");
+        model_index[d.obj_id] = int(i);
+        gt_objects[i].dataset = &d;
+        gt_objects[i].geodesics = ObjectBundle::open(d.bundle).geodesics();
+        gt_objects[i].render_tree = std::make_unique<PointKdTree>(d.render.vertices);
+        gt_objects[i].model_tree = std::make_unique<PointKdTree>(model.objects[i].vertices);
+      }
+  if (model_index.empty()) throw InputError(objects_file, "objects", "none of the dataset's objects is in the model");
+  if (o.parts.empty()) {
+    std::vector<std::vector<Part>> parts(model.objects.size());
+    for (size_t i = 0; i < parts.size(); ++i)
+      if (gt_objects[i].geodesics) parts[i] = defaultParts(model.objects[i], *gt_objects[i].geodesics);
+    est.setParts(parts);
+  }
+
+  std::vector<Variant> variants;
+  variants.push_back({"default (RGB-D: RANSAC + ICP)", o.pose});
+  if (o.no_icp) {
+    Variant v{"RANSAC, no ICP", o.pose};
+    v.options.icp = false;
+    variants.push_back(v);
+  }
+  if (o.paper) {
+    Variant v{"paper (Algorithm 1)", o.pose};
+    v.options.paper = true;
+    variants.push_back(v);
+  }
+  if (o.rgb_only) {
+    Variant v{"RGB only (PnP)", o.pose};
+    v.options.use_depth = false;
+    variants.push_back(v);
+  }
+  const size_t NV = variants.size();
+
+  std::vector<FrameRef> frames = listSplitFrames(o.data / split, o.depth_source);
+  if (o.max_images > 0 && int(frames.size()) > o.max_images) frames.resize(size_t(o.max_images));
+  fs::create_directories(o.output);
+  const fs::path overlays = o.output / "overlays";
+  fs::create_directories(overlays);
+
+  std::vector<TargetScore> scores;
+  std::map<int, json> scene_gt, scene_info;
+  double network_ms = 0, decode_ms = 0, matching_ms = 0, pose_ms = 0;
+  int failed_frames = 0, evaluated_frames = 0;
+  ProgressBar bar("eval", int64_t(frames.size()), "images", !o.quiet);
+  for (const FrameRef& ref : frames) {
+    throwIfInterrupted();
+    const fs::path scene = sceneDir(o.data, split, ref.scene_id);
+    try {
+      if (!scene_gt.count(ref.scene_id)) {
+        scene_gt[ref.scene_id] = readJsonFile(scene / "scene_gt.json");
+        scene_info[ref.scene_id] = readJsonFile(scene / "scene_gt_info.json");
+      }
+      const std::string key = std::to_string(ref.im_id), stem = imageStem(ref.im_id);
+      const json& gts = scene_gt[ref.scene_id].at(key);
+      const json& infos = scene_info[ref.scene_id].at(key);
+      const FrameSpec spec = readFrameSpec(scene / "canomap" / "specs" / (stem + ".json"));
+      const FrameScene gt_scene = buildFrameScene(scene, spec, models, 1);
+      const Frame frame = loadFrame(ref);
+      double net_ms = 0;
+      const OutputMaps maps = est.predict(frame, &net_ms);
+      network_ms += net_ms;
+      std::vector<FrameResult> results;
+      for (const Variant& v : variants) results.push_back(est.solve(frame, maps, v.options));
+      decode_ms += results[0].decode_ms, matching_ms += results[0].matching_ms, pose_ms += results[0].pose_ms;
+      const Plane<uint32_t> gt_vertex = readExrUint(scene / "canomap" / "vertex" / (stem + ".exr"));
+      const Plane<uint8_t> gt_instance = readPngGray(scene / "canomap" / "instance" / (stem + ".png"));
+      const int W = frame.bgr.cols, H = frame.bgr.rows;
+
+      // Ground-truth targets, matched to predicted instances (same object) by mask IoU, greedily.
+      struct Gt {
+        int gt_id, model_obj;
+        Pose T;
+        std::vector<uint8_t> mask;
+        int pixels = 0;
+      };
+      std::vector<Gt> targets;
+      for (size_t g = 0; g < gts.size(); ++g) {
+        const int obj_id = gts[g].at("obj_id").get<int>();
+        if (!model_index.count(obj_id)) continue;
+        Gt t;
+        t.gt_id = int(g);
+        t.model_obj = model_index[obj_id];
+        const std::vector<double> R = gts[g].at("cam_R_m2c").get<std::vector<double>>(), tt = gts[g].at("cam_t_m2c").get<std::vector<double>>();
+        t.T.linear() << R[0], R[1], R[2], R[3], R[4], R[5], R[6], R[7], R[8];
+        t.T.translation() << tt[0] / 1000, tt[1] / 1000, tt[2] / 1000;
+        const Plane<uint8_t> m = readPngGray(scene / "mask_visib" / (stem + "_" + imageStem(int(g)) + ".png"));
+        if (m.width != W || m.height != H) throw InputError(scene / "mask_visib", stem, "mask size differs from the image");
+        t.mask.resize(m.pixels.size());
+        for (size_t i = 0; i < m.pixels.size(); ++i) t.pixels += (t.mask[i] = m.pixels[i] > 127);
+        targets.push_back(std::move(t));
+      }
+      const std::vector<InstanceResult>& pred = results[0].instances;
+      std::vector<std::tuple<double, size_t, size_t>> pairs;
+      for (size_t g = 0; g < targets.size(); ++g)
+        for (size_t p = 0; p < pred.size(); ++p) {
+          if (pred[p].object != targets[g].model_obj) continue;
+          int64_t inter = 0, uni = 0;
+          for (size_t i = 0; i < targets[g].mask.size(); ++i) inter += targets[g].mask[i] & pred[p].mask[i], uni += targets[g].mask[i] | pred[p].mask[i];
+          if (inter > 0) pairs.emplace_back(double(inter) / double(uni), g, p);
+        }
+      std::sort(pairs.rbegin(), pairs.rend());
+      std::vector<int> match(targets.size(), -1);
+      std::vector<double> match_iou(targets.size(), 0);
+      std::vector<bool> used(pred.size(), false);
+      for (const auto& [iou, g, p] : pairs)
+        if (match[g] < 0 && !used[p]) match[g] = int(p), match_iou[g] = iou, used[p] = true;
+
+      for (size_t g = 0; g < targets.size(); ++g) {
+        const Gt& t = targets[g];
+        const ModelObject& mo = model.objects[size_t(t.model_obj)];
+        const ObjectGt& og = gt_objects[size_t(t.model_obj)];
+        TargetScore s;
+        s.scene_id = ref.scene_id, s.im_id = ref.im_id, s.gt_id = t.gt_id, s.obj_id = gts[size_t(t.gt_id)].at("obj_id").get<int>();
+        s.frame_name = ref.name;
+        s.deformed = spec.instances[size_t(t.gt_id)].deformation.active();
+        s.visib_fract = infos[size_t(t.gt_id)].value("visib_fract", 0.0);
+        s.px_visib = t.pixels;
+        s.iou = match_iou[g];
+        // Correspondences: the predicted vertex of each sampled pixel that shows this target.
+        if (match[g] >= 0) {
+          const InstanceResult& inst = pred[size_t(match[g])];
+          std::vector<double> errs;
+          double gps = 0;
+          const double kappa = 0.15 * mo.diameter_m;
+          for (size_t i = 0; i < inst.pixels.size(); ++i) {
+            const Eigen::Vector2i px = inst.pixels[i];
+            if (gt_instance.at(px.x(), px.y()) != t.gt_id + 1 || gt_vertex.at(px.x(), px.y()) == 0) continue;
+            const double e = og.geodesics->at(inst.pixel_vertex[i], int32_t(gt_vertex.at(px.x(), px.y()) - 1));
+            errs.push_back(e / mo.diameter_m);
+            gps += std::exp(-e * e / (2 * kappa * kappa));
+          }
+          s.corr_points = int(errs.size());
+          if (!errs.empty()) s.corr_median = median(errs), s.corr_gps = gps / double(errs.size());
+        }
+        // Ground-truth part centroids: of the deformed canonical vertices where the target is deformed.
+        const Vertices& rest = og.dataset->render.vertices;
+        const Vertices posed_canonical = s.deformed ? deformedCanonical(mo.vertices, rest, gt_scene.targets[size_t(t.gt_id)].vertices, *og.render_tree)
+                                                    : mo.vertices;
+        const std::vector<Part>& parts = est.parts()[size_t(t.model_obj)];
+        std::vector<Eigen::Vector3d> gt_centroid;
+        for (const Part& part : parts) {
+          Eigen::Vector3d c = Eigen::Vector3d::Zero();
+          for (int32_t v : part.vertices) c += posed_canonical.row(v).transpose();
+          gt_centroid.push_back(t.T * Eigen::Vector3d(c / double(part.vertices.size())));
+        }
+        for (size_t v = 0; v < NV; ++v) {
+          const double inf = std::numeric_limits<double>::infinity();
+          const InstanceResult* inst = nullptr;
+          if (match[g] >= 0) {
+            // The variants decode the same instances in the same order.
+            const auto& list = results[v].instances;
+            if (size_t(match[g]) < list.size()) inst = &list[size_t(match[g])];
+          }
+          if (!inst || !inst->ok) {
+            s.adds.push_back(inf), s.add.push_back(inf), s.mssd.push_back(inf), s.mspd.push_back(inf), s.rot_deg.push_back(180), s.trans_m.push_back(inf);
+            s.part_err_m.emplace_back(parts.size(), inf);
+            s.part_visible.emplace_back(parts.size(), 0);
+            continue;
+          }
+          s.adds.push_back(addsError(inst->T_cam_obj, t.T, mo.vertices, *og.model_tree));
+          s.add.push_back(addError(inst->T_cam_obj, t.T, mo.vertices));
+          s.mssd.push_back(mssdError(inst->T_cam_obj, t.T, mo.vertices));
+          s.mspd.push_back(mspdError(inst->T_cam_obj, t.T, mo.vertices, frame.camera));
+          s.rot_deg.push_back(rotationErrorDeg(inst->T_cam_obj, t.T));
+          s.trans_m.push_back(translationError(inst->T_cam_obj, t.T));
+          std::vector<double> pe;
+          std::vector<uint8_t> pv;
+          for (size_t k = 0; k < parts.size(); ++k) {
+            pe.push_back((inst->parts[k].T_cam_part.translation() - gt_centroid[k]).norm());
+            pv.push_back(inst->parts[k].visible);
+          }
+          s.part_err_m.push_back(pe);
+          s.part_visible.push_back(pv);
+        }
+        scores.push_back(std::move(s));
+      }
+      ++evaluated_frames;
+      if (evaluated_frames <= 200) writeOverlay(overlays / (ref.name + ".png"), frame, results[0], est);
+    } catch (const Interrupted&) {
+      throw;
+    } catch (const std::exception& e) {
+      std::fprintf(stderr, "canomap: error: %s (frame %s skipped)\n", e.what(), ref.name.c_str());
+      ++failed_frames;
+    }
+    bar.advance();
+  }
+  bar.finish();
+  if (scores.empty()) throw Error("eval: no frame could be scored");
+
+  // ---- the report ----
+  const double d = model.objects[size_t(model_index.begin()->second)].diameter_m;
+  auto select = [&](int kind) {  // 0 all, 1 rigid, 2 deformed
+    std::vector<const TargetScore*> out;
+    for (const auto& s : scores)
+      if (kind == 0 || (kind == 1 && !s.deformed) || (kind == 2 && s.deformed)) out.push_back(&s);
+    return out;
+  };
+  EvalReport report;
+  report.images = evaluated_frames;
+  report.instances = int(scores.size());
+  std::ostringstream md;
+  md << "# canomap eval\n\n";
+  md << "- model: `" << o.model.string() << "` (network: " << est.backend() << ")\n";
+  md << "- data: `" << (o.data / split).string() << "`, depth: " << o.depth_source << "; " << evaluated_frames << " frames (" << failed_frames
+     << " failed), " << scores.size() << " targets (" << select(1).size() << " rigid, " << select(2).size() << " deformed)\n";
+  md << "- parts: " << (o.parts.empty() ? "six patches around the extreme vertices along +-x, +-y, +-z (geodesic radius 0.1 diameter)" : o.parts.string())
+     << "\n";
+  md << "- mean time per frame: network " << num(network_ms / evaluated_frames) << " ms, decode " << num(decode_ms / evaluated_frames) << " ms, matching "
+     << num(matching_ms / evaluated_frames) << " ms, pose " << num(pose_ms / evaluated_frames) << " ms (default variant)\n\n";
+
+  // M1 and correspondences.
+  std::vector<double> ious, corr, gps;
+  for (const auto& s : scores) {
+    ious.push_back(s.iou);
+    if (s.corr_median >= 0) corr.push_back(s.corr_median), gps.push_back(s.corr_gps);
+  }
+  report.m1 = double(std::count_if(ious.begin(), ious.end(), [](double x) { return x >= 0.5; })) / double(ious.size());
+  md << "## Segmentation (M1) and correspondences\n\n";
+  md << "| targets | M1: IoU >= 0.5 | mean IoU | median IoU | median geodesic error / diameter (per target) | mean GPS |\n|---|---|---|---|---|---|\n";
+  md << "| " << scores.size() << " | " << pct(report.m1) << " | " << num(std::accumulate(ious.begin(), ious.end(), 0.0) / ious.size(), "%.3f") << " | "
+     << num(median(ious), "%.3f") << " | " << num(median(corr), "%.3f") << " | "
+     << num(gps.empty() ? NAN : std::accumulate(gps.begin(), gps.end(), 0.0) / gps.size(), "%.3f") << " |\n\n";
+
+  // Poses per variant and kind.
+  md << "## Object poses\n\nADD-S / ADD recall at 10% of the diameter; MSSD and MSPD: BOP19's average recall over its thresholds "
+        "(0.05-0.5 diameter; 5-50 px x width/640); no symmetry is assumed for MSSD/MSPD.\n\n";
+  md << "| method | targets | ADD-S 0.1d | ADD 0.1d | MSSD AR | MSPD AR | median rotation error | median translation error |\n|---|---|---|---|---|---|---|---|\n";
+  const std::vector<double> mssd_t = mssdThresholds(d);
+  std::vector<double> mspd_t;
+  {
+    const Frame f0 = loadFrame(frames[0]);
+    mspd_t = mspdThresholds(f0.bgr.cols);
+  }
+  const char* kinds[3] = {"all", "rigid", "deformed"};
+  for (size_t v = 0; v < NV; ++v)
+    for (int kind = 1; kind <= 2; ++kind) {
+      const auto sel = select(kind);
+      if (sel.empty()) continue;
+      std::vector<double> adds, add, mssd, mspd, rot, tr;
+      for (const auto* s : sel) {
+        const double dd = model.objects[size_t(model_index[s->obj_id])].diameter_m;
+        adds.push_back(s->adds[v] / dd), add.push_back(s->add[v] / dd), mssd.push_back(s->mssd[v]), mspd.push_back(s->mspd[v]);
+        rot.push_back(s->rot_deg[v]), tr.push_back(s->trans_m[v]);
+      }
+      const double r_adds = fraction(adds, 0.1);
+      if (v == 0 && kind == 1) report.adds_rigid = r_adds;
+      if (v == 0 && kind == 2) report.adds_deformed = r_adds;
+      md << "| " << variants[v].name << ", " << kinds[kind] << " | " << sel.size() << " | " << pct(r_adds) << " | " << pct(fraction(add, 0.1)) << " | "
+         << num(averageRecall(mssd, mssd_t), "%.3f") << " | " << num(averageRecall(mspd, mspd_t), "%.3f") << " | " << num(median(rot)) << " deg | "
+         << num(1000 * median(tr)) << " mm |\n";
+    }
+  {
+    std::vector<double> mssd, mspd;
+    for (const auto& s : scores) mssd.push_back(s.mssd[0]), mspd.push_back(s.mspd[0]);
+    report.mssd = averageRecall(mssd, mssd_t), report.mspd = averageRecall(mspd, mspd_t);
+  }
+
+  // Parts.
+  md << "\n## Part positions\n\nDistance from each part's predicted origin to the ground-truth centroid of its vertices "
+        "(posed, and deformed where the target is); visible = the part had enough matches of its own.\n\n";
+  md << "| method | kind | visible parts | median error (visible) | under 1 cm | under 2 cm | median error (not visible) |\n|---|---|---|---|---|---|---|\n";
+  for (size_t v = 0; v < NV; ++v)
+    for (int kind = 1; kind <= 2; ++kind) {
+      std::vector<double> vis, hid;
+      for (const auto* s : select(kind))
+        for (size_t k = 0; k < s->part_err_m[v].size(); ++k) (s->part_visible[v][k] ? vis : hid).push_back(s->part_err_m[v][k]);
+      if (vis.empty() && hid.empty()) continue;
+      md << "| " << variants[v].name << " | " << kinds[kind] << " | " << vis.size() << " of " << vis.size() + hid.size() << " | "
+         << num(1000 * median(vis)) << " mm | " << pct(fraction(vis, 0.01)) << " | " << pct(fraction(vis, 0.02)) << " | " << num(1000 * median(hid))
+         << " mm |\n";
+    }
+
+  // Breakdowns of the default method.
+  md << "\n## Where the default method fails (ADD-S recall at 0.1d)\n\n| by | bin | targets | ADD-S 0.1d | median geodesic error |\n|---|---|---|---|---|\n";
+  auto breakdown = [&](const char* by, auto key, const std::vector<double>& edges) {
+    for (size_t b = 0; b + 1 < edges.size(); ++b) {
+      std::vector<double> adds, corr_b;
+      for (const auto& s : scores) {
+        const double k = key(s);
+        if (k < edges[b] || k >= edges[b + 1]) continue;
+        adds.push_back(s.adds[0] / model.objects[size_t(model_index[s.obj_id])].diameter_m);
+        if (s.corr_median >= 0) corr_b.push_back(s.corr_median);
+      }
+      if (adds.empty()) continue;
+      md << "| " << by << " | " << num(edges[b], "%g") << " - " << num(edges[b + 1], "%g") << " | " << adds.size() << " | " << pct(fraction(adds, 0.1))
+         << " | " << num(median(corr_b), "%.3f") << " |\n";
+    }
+  };
+  breakdown("visible fraction", [](const TargetScore& s) { return s.visib_fract; }, {0, 0.3, 0.5, 0.7, 0.9, 1.01});
+  breakdown("visible pixels", [](const TargetScore& s) { return double(s.px_visib); }, {0, 1000, 2500, 5000, 10000, 1e9});
+  breakdown("deformed", [](const TargetScore& s) { return s.deformed ? 1.0 : 0.0; }, {0, 0.5, 1.5});
+
+  // Plots: recall curves and error distributions.
+  std::vector<Curve> adds_curves, mssd_curves, mspd_curves, rot_curves, tr_curves;
+  for (size_t v = 0; v < NV; ++v) {
+    Curve a{variants[v].name, {}, {}}, m{variants[v].name, {}, {}}, p{variants[v].name, {}, {}}, r{variants[v].name, {}, {}}, t{variants[v].name, {}, {}};
+    std::vector<double> adds, mssd, mspd, rot, tr;
+    for (const auto& s : scores) {
+      const double dd = model.objects[size_t(model_index[s.obj_id])].diameter_m;
+      adds.push_back(s.adds[v] / dd), mssd.push_back(s.mssd[v] / dd), mspd.push_back(s.mspd[v]), rot.push_back(s.rot_deg[v]), tr.push_back(1000 * s.trans_m[v]);
+    }
+    for (int k = 0; k <= 40; ++k) {
+      a.x.push_back(0.005 * k), a.y.push_back(fraction(adds, 0.005 * k));
+      m.x.push_back(0.0125 * k), m.y.push_back(fraction(mssd, 0.0125 * k));
+      p.x.push_back(1.25 * k), p.y.push_back(fraction(mspd, 1.25 * k));
+      r.x.push_back(1.0 * k), r.y.push_back(fraction(rot, 1.0 * k));
+      t.x.push_back(2.5 * k), t.y.push_back(fraction(tr, 2.5 * k));
+    }
+    adds_curves.push_back(a), mssd_curves.push_back(m), mspd_curves.push_back(p), rot_curves.push_back(r), tr_curves.push_back(t);
+  }
+  plotCurves(o.output / "recall.png",
+             {{"ADD-S recall vs threshold (fraction of the diameter)", adds_curves}, {"MSSD recall vs threshold (fraction of the diameter)", mssd_curves},
+              {"MSPD recall vs threshold (px)", mspd_curves}},
+             "threshold");
+  plotCurves(o.output / "errors.png",
+             {{"fraction of targets with rotation error under x degrees", rot_curves}, {"fraction of targets with translation error under x mm", tr_curves}},
+             "x");
+  md << "\n## Plots\n\n![recall curves](recall.png)\n\n![error distributions](errors.png)\n\n";
+
+  // The worst frames of the default method, their overlays in one grid.
+  std::vector<const TargetScore*> worst;
+  for (const auto& s : scores) worst.push_back(&s);
+  std::sort(worst.begin(), worst.end(), [](const TargetScore* a, const TargetScore* b) { return a->adds[0] > b->adds[0]; });
+  std::vector<cv::Mat> rows;
+  md << "## Worst targets (default method)\n\n| frame | gt | deformed | visible | IoU | ADD-S / d | rotation error | geodesic error |\n|---|---|---|---|---|---|---|---|\n";
+  std::vector<std::string> shown;
+  for (const TargetScore* s : worst) {
+    if (rows.size() >= 6) break;
+    md << "| " << s->frame_name << " | " << s->gt_id << " | " << (s->deformed ? "yes" : "no") << " | " << num(s->visib_fract, "%.2f") << " | "
+       << num(s->iou, "%.2f") << " | " << num(s->adds[0] / d, "%.3f") << " | " << num(s->rot_deg[0]) << " deg | " << num(s->corr_median, "%.3f") << " |\n";
+    if (std::find(shown.begin(), shown.end(), s->frame_name) != shown.end()) continue;
+    const fs::path png = overlays / (s->frame_name + ".png");
+    if (!fs::exists(png)) continue;
+    const RgbImage img = readPng(png);
+    cv::Mat m(img.height, img.width, CV_8UC3, const_cast<uint8_t*>(img.pixels.data()));
+    rows.push_back(m.clone());
+    shown.push_back(s->frame_name);
+  }
+  if (!rows.empty()) {
+    cv::Mat grid;
+    cv::vconcat(rows, grid);
+    RgbImage out(grid.cols, grid.rows);
+    for (int y = 0; y < grid.rows; ++y) std::memcpy(out.at(0, y), grid.ptr(y), size_t(grid.cols) * 3);
+    writePng(o.output / "worst.png", out);
+    md << "\n![worst frames: predicted masks, canonical maps, object and part axes](worst.png)\n";
+  }
+  writeFileAtomic(o.output / "report.md", md.str());
+
+  // Per-target numbers.
+  std::ostringstream csv;
+  csv << "scene_id,im_id,gt_id,obj_id,deformed,visib_fract,px_visib,iou,corr_median_ge,corr_gps,corr_points,method,adds_m,add_m,mssd_m,mspd_px,rot_deg,trans_m,"
+         "parts_visible,parts_median_err_m\n";
+  for (const auto& s : scores)
+    for (size_t v = 0; v < NV; ++v) {
+      std::vector<double> pe = s.part_err_m[v];
+      csv << s.scene_id << "," << s.im_id << "," << s.gt_id << "," << s.obj_id << "," << int(s.deformed) << "," << s.visib_fract << "," << s.px_visib << ","
+          << s.iou << "," << s.corr_median << "," << s.corr_gps << "," << s.corr_points << ",\"" << variants[v].name << "\"," << s.adds[v] << "," << s.add[v]
+          << "," << s.mssd[v] << "," << s.mspd[v] << "," << s.rot_deg[v] << "," << s.trans_m[v] << ","
+          << std::accumulate(s.part_visible[v].begin(), s.part_visible[v].end(), 0) << "," << (pe.empty() ? NAN : median(pe)) << "\n";
+    }
+  writeFileAtomic(o.output / "frames.csv", csv.str());
+  return report;
+}
+
+}  // namespace canomap

@@ -1,0 +1,35 @@
+// Where a run's images come from: one RGB(-D) image with its intrinsics, or every image of a BOP
+// split (scene folders with scene_camera.json, rgb/, depth/ or depth_sensor/).
+#pragma once
+
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include "canomap/core/camera.hpp"
+#include "estimator.hpp"
+
+namespace canomap::inference {
+
+struct FrameRef {
+  int scene_id = 0, im_id = 0;
+  std::filesystem::path rgb, depth;  // depth empty: RGB only
+  CameraIntrinsics camera;           // width/height filled from the image when read
+  double depth_scale_mm = 1.0;       // 16-bit PNG depth unit
+  std::string name;                  // output file stem
+};
+
+// Every image of a split folder (or of one scene folder), scenes and images in id order.
+// depth_source: "depth" | "sensor" | "none".
+std::vector<FrameRef> listSplitFrames(const std::filesystem::path& split_dir, const std::string& depth_source);
+
+// One image given on the command line. `intrinsics`: "fx,fy,cx,cy", a camera.json, or a
+// scene_camera.json (its entry `image_id`, or the one named by the image's file stem).
+FrameRef singleFrame(const std::filesystem::path& rgb, const std::filesystem::path& depth, const std::string& intrinsics, int image_id,
+                     double depth_scale_mm);
+
+// Reads the images; InputError naming the file for an unreadable image, a depth PNG that is not
+// 16-bit, or a depth image of another size than the colour image.
+Frame loadFrame(const FrameRef& ref);
+
+}  // namespace canomap::inference

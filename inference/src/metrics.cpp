@@ -1,0 +1,73 @@
+#include "metrics.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+namespace canomap::inference {
+
+double addError(const Pose& est, const Pose& gt, const Vertices& p) {
+  double s = 0;
+  for (Eigen::Index i = 0; i < p.rows(); ++i) {
+    const Eigen::Vector3d x = p.row(i).transpose();
+    s += (est * x - gt * x).norm();
+  }
+  return s / double(std::max<Eigen::Index>(1, p.rows()));
+}
+
+double addsError(const Pose& est, const Pose& gt, const Vertices& p, const PointKdTree& tree) {
+  // min_j |E x_i - G x_j| = min_j |G^-1 E x_i - x_j|: one nearest-neighbour query in the model frame.
+  const Pose M = gt.inverse() * est;
+  double s = 0;
+  for (Eigen::Index i = 0; i < p.rows(); ++i) {
+    double d2 = 0;
+    tree.nearest(M * Eigen::Vector3d(p.row(i).transpose()), &d2);
+    s += std::sqrt(d2);
+  }
+  return s / double(std::max<Eigen::Index>(1, p.rows()));
+}
+
+double mssdError(const Pose& est, const Pose& gt, const Vertices& p) {
+  double m = 0;
+  for (Eigen::Index i = 0; i < p.rows(); ++i) {
+    const Eigen::Vector3d x = p.row(i).transpose();
+    m = std::max(m, (est * x - gt * x).norm());
+  }
+  return m;
+}
+
+double mspdError(const Pose& est, const Pose& gt, const Vertices& p, const CameraIntrinsics& c) {
+  double m = 0;
+  for (Eigen::Index i = 0; i < p.rows(); ++i) {
+    const Eigen::Vector3d x = p.row(i).transpose();
+    m = std::max(m, (c.project(est * x) - c.project(gt * x)).norm());
+  }
+  return m;
+}
+
+double rotationErrorDeg(const Pose& est, const Pose& gt) {
+  const double c = std::clamp(((est.linear().transpose() * gt.linear()).trace() - 1) / 2, -1.0, 1.0);
+  return std::acos(c) * 180.0 / M_PI;
+}
+
+double translationError(const Pose& est, const Pose& gt) { return (est.translation() - gt.translation()).norm(); }
+
+std::vector<double> mssdThresholds(double diameter) {
+  std::vector<double> t;
+  for (int k = 1; k <= 10; ++k) t.push_back(0.05 * k * diameter);
+  return t;
+}
+
+std::vector<double> mspdThresholds(int image_width) {
+  std::vector<double> t;
+  for (int k = 1; k <= 10; ++k) t.push_back(5.0 * k * image_width / 640.0);
+  return t;
+}
+
+double averageRecall(const std::vector<double>& errors, const std::vector<double>& thresholds) {
+  if (errors.empty() || thresholds.empty()) return 0;
+  double sum = 0;
+  for (double t : thresholds) sum += double(std::count_if(errors.begin(), errors.end(), [&](double e) { return e < t; })) / double(errors.size());
+  return sum / double(thresholds.size());
+}
+
+}  // namespace canomap::inference

@@ -1,0 +1,202 @@
+#include "pose.hpp"
+
+#include <Eigen/Geometry>
+#include <Eigen/Eigenvalues>
+#include <Eigen/SVD>
+#include <algorithm>
+#include <cmath>
+#include <opencv2/calib3d.hpp>
+#include <random>
+
+#include "canomap/core/kdtree.hpp"
+
+namespace canomap::inference {
+
+bool fitRigid(const Points& model, const Points& observed, Pose& T) {
+  if (model.cols() < 3 || model.cols() != observed.cols()) return false;
+  // Collinear (or coincident) model points leave the rotation about their line free.
+  const Eigen::Vector3d mean = model.rowwise().mean();
+  const Eigen::Matrix3d cov = (model.colwise() - mean) * (model.colwise() - mean).transpose();
+  const Eigen::Vector3d ev = Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(cov, Eigen::EigenvaluesOnly).eigenvalues();
+  if (!(ev[1] > 1e-12 * std::max(1e-300, ev[2]))) return false;
+  const Eigen::Matrix4d M = Eigen::umeyama(model, observed, false);
+  if (!M.allFinite()) return false;
+  T.matrix() = M;
+  return true;
+}
+
+namespace {
+
+int countInliers(const Points& model, const Points& observed, const Pose& T, double threshold2, std::vector<int>* inliers) {
+  const Eigen::Matrix3d R = T.linear();
+  const Eigen::Vector3d t = T.translation();
+  int count = 0;
+  if (inliers) inliers->clear();
+  for (Eigen::Index i = 0; i < model.cols(); ++i)
+    if ((R * model.col(i) + t - observed.col(i)).squaredNorm() < threshold2) {
+      ++count;
+      if (inliers) inliers->push_back(int(i));
+    }
+  return count;
+}
+
+Points columns(const Points& p, const std::vector<int>& idx) {
+  Points out(3, Eigen::Index(idx.size()));
+  for (size_t k = 0; k < idx.size(); ++k) out.col(Eigen::Index(k)) = p.col(idx[k]);
+  return out;
+}
+
+}  // namespace
+
+RansacResult ransacRigid(const Points& model, const Points& observed, const RansacOptions& o) {
+  RansacResult r;
+  const int n = int(model.cols());
+  if (n < 3) return r;
+  const double thr2 = o.inlier_threshold_m * o.inlier_threshold_m;
+  std::mt19937_64 rng(o.seed);
+  std::uniform_int_distribution<int> pick(0, n - 1);
+  int best = -1;
+  Pose best_T = Pose::Identity();
+  int needed = o.max_iterations;
+  Points m3(3, 3), o3(3, 3);
+  for (int it = 0; it < std::min(needed, o.max_iterations); ++it) {
+    ++r.iterations;
+    const int a = pick(rng), b = pick(rng), c = pick(rng);
+    if (a == b || b == c || a == c) continue;
+    // A rigid motion keeps pairwise distances: reject samples that cannot be one.
+    const int idx[3] = {a, b, c};
+    bool consistent = true;
+    for (int i = 0; i < 3 && consistent; ++i) {
+      const int p = idx[i], q = idx[(i + 1) % 3];
+      const double dm = (model.col(p) - model.col(q)).norm(), dob = (observed.col(p) - observed.col(q)).norm();
+      consistent = std::abs(dm - dob) < 2 * o.inlier_threshold_m && dm > o.inlier_threshold_m;
+    }
+    if (!consistent) continue;
+    for (int i = 0; i < 3; ++i) m3.col(i) = model.col(idx[i]), o3.col(i) = observed.col(idx[i]);
+    Pose T;
+    if (!fitRigid(m3, o3, T)) continue;
+    const int count = countInliers(model, observed, T, thr2, nullptr);
+    if (count > best) {
+      best = count;
+      best_T = T;
+      const double w = double(count) / n;
+      const double denom = std::log(std::max(1e-12, 1 - w * w * w));
+      needed = denom < 0 ? int(std::ceil(std::log(1 - o.confidence) / denom)) : o.max_iterations;
+    }
+  }
+  if (best < 3) return r;
+  std::vector<int> inliers;
+  countInliers(model, observed, best_T, thr2, &inliers);
+  for (int k = 0; k < o.refinements; ++k) {
+    Pose T;
+    if (!fitRigid(columns(model, inliers), columns(observed, inliers), T)) break;
+    std::vector<int> next;
+    countInliers(model, observed, T, thr2, &next);
+    if (next.size() < 3) break;
+    best_T = T;
+    const bool same = next == inliers;
+    inliers = std::move(next);
+    if (same) break;
+  }
+  r.ok = true;
+  r.T = best_T;
+  r.inliers = inliers;
+  double s = 0;
+  for (int i : inliers) s += (best_T * Eigen::Vector3d(model.col(i)) - observed.col(i)).squaredNorm();
+  r.rms_m = std::sqrt(s / std::max<size_t>(1, inliers.size()));
+  return r;
+}
+
+Pose refineIcp(const Vertices& mesh_vertices, const Vertices& mesh_normals, const Points& observed, const Pose& T0, const IcpOptions& o, double* rms_m,
+               int* pairs_out) {
+  const PointKdTree tree(mesh_vertices);
+  Pose T = T0;
+  double rms = 0;
+  int pairs = 0;
+  const double max2 = o.max_distance_m * o.max_distance_m;
+  for (int it = 0; it < o.iterations; ++it) {
+    // Pairs in the object frame: observed point q (moved back by T^-1) and its nearest vertex.
+    const Pose Tinv = T.inverse();
+    Eigen::Matrix<double, 6, 6> A = Eigen::Matrix<double, 6, 6>::Zero();
+    Eigen::Matrix<double, 6, 1> b = Eigen::Matrix<double, 6, 1>::Zero();
+    double sum2 = 0;
+    pairs = 0;
+    for (Eigen::Index i = 0; i < observed.cols(); ++i) {
+      const Eigen::Vector3d q = Tinv * Eigen::Vector3d(observed.col(i));
+      double d2 = 0;
+      const int v = tree.nearest(q, &d2);
+      if (d2 > max2) continue;
+      const Eigen::Vector3d p = mesh_vertices.row(v).transpose(), nrm = mesh_normals.row(v).transpose();
+      // Minimise ((R_d q + t_d - p) . n)^2 over a small motion (omega, t_d) of the observation
+      // in the object frame: r = (q - p).n + omega.(q x n) + t_d.n
+      const double r = (q - p).dot(nrm);
+      Eigen::Matrix<double, 6, 1> J;
+      J.head<3>() = q.cross(nrm);
+      J.tail<3>() = nrm;
+      A += J * J.transpose();
+      b -= J * r;
+      sum2 += r * r;
+      ++pairs;
+    }
+    if (pairs < 6) break;
+    rms = std::sqrt(sum2 / pairs);
+    const Eigen::Matrix<double, 6, 1> x = A.ldlt().solve(b);
+    if (!x.allFinite()) break;
+    Pose D = Pose::Identity();
+    const double angle = x.head<3>().norm();
+    if (angle > 1e-15) D.linear() = Eigen::AngleAxisd(angle, x.head<3>() / angle).toRotationMatrix();
+    D.translation() = x.tail<3>();
+    // D moves observations in the object frame: T_obj_cam' = D T_obj_cam, so T_cam_obj' = T D^-1.
+    T = T * D.inverse();
+    if (angle < 1e-7 && x.tail<3>().norm() < 1e-7) break;
+  }
+  if (rms_m) *rms_m = rms;
+  if (pairs_out) *pairs_out = pairs;
+  return T;
+}
+
+PnpResult ransacPnp(const Points& model, const std::vector<Eigen::Vector2d>& pixels, const CameraIntrinsics& camera, double reprojection_px,
+                    int iterations, uint64_t seed) {
+  PnpResult r;
+  if (model.cols() < 6) return r;
+  std::vector<cv::Point3d> obj;
+  std::vector<cv::Point2d> img;
+  for (Eigen::Index i = 0; i < model.cols(); ++i) {
+    obj.emplace_back(model(0, i), model(1, i), model(2, i));
+    img.emplace_back(pixels[size_t(i)].x(), pixels[size_t(i)].y());
+  }
+  const cv::Matx33d K(camera.fx, 0, camera.cx, 0, camera.fy, camera.cy, 0, 0, 1);
+  cv::Mat rvec, tvec, inliers;
+  cv::theRNG().state = seed ? seed : 0x12345678u;  // solvePnPRansac draws from OpenCV's RNG
+  bool ok = false;
+  try {
+    ok = cv::solvePnPRansac(obj, img, K, cv::noArray(), rvec, tvec, false, iterations, float(reprojection_px), 0.999, inliers, cv::SOLVEPNP_EPNP);
+  } catch (const cv::Exception&) {
+    ok = false;
+  }
+  if (!ok || inliers.rows < 6) return r;
+  std::vector<cv::Point3d> obj_in;
+  std::vector<cv::Point2d> img_in;
+  for (int k = 0; k < inliers.rows; ++k) {
+    const int i = inliers.at<int>(k);
+    r.inliers.push_back(i);
+    obj_in.push_back(obj[size_t(i)]);
+    img_in.push_back(img[size_t(i)]);
+  }
+  cv::solvePnPRefineLM(obj_in, img_in, K, cv::noArray(), rvec, tvec);
+  cv::Mat Rm;
+  cv::Rodrigues(rvec, Rm);
+  for (int i = 0; i < 3; ++i) {
+    for (int j = 0; j < 3; ++j) r.T.linear()(i, j) = Rm.at<double>(i, j);
+    r.T.translation()[i] = tvec.at<double>(i);
+  }
+  std::vector<cv::Point2d> proj;
+  cv::projectPoints(obj_in, rvec, tvec, K, cv::noArray(), proj);
+  double s = 0;
+  for (size_t k = 0; k < proj.size(); ++k) s += std::pow(proj[k].x - img_in[k].x, 2) + std::pow(proj[k].y - img_in[k].y, 2);
+  r.rms_px = std::sqrt(s / std::max<size_t>(1, proj.size()));
+  r.ok = r.T.matrix().allFinite() && r.T.translation().z() > 0;
+  return r;
+}
+
+}  // namespace canomap::inference

@@ -1,0 +1,62 @@
+// The one reader of a `.cmap` model file (what `canomap export` writes): the run's config, and
+// per object the trained vertex embeddings, the canonical mesh and the symmetry map. The reader
+// lives beside the network because the file is a libtorch archive of it; inference and every
+// later stage open model files only through it.
+#pragma once
+
+#include <cstdint>
+#include <filesystem>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "canomap/core/mesh.hpp"
+
+namespace canomap {
+
+struct ModelObject {
+  std::string name;
+  double diameter_m = 0;
+  int64_t vertex_count = 0;
+  std::vector<float> embeddings;  // [N, D] unit rows
+  Vertices vertices;              // canonical.ply's vertices, metres, object frame
+  Faces faces;
+  std::vector<int32_t> symmetry;  // [N] mirror involution, empty when the object has none
+};
+
+struct ModelFile {
+  std::filesystem::path path;
+  nlohmann::json config;  // the run's config.json
+  std::string arch;       // small | resnet50-fpn
+  int input_width = 0, input_height = 0;  // the network's input (training) size
+  int embedding_dim = 0;
+  std::vector<ModelObject> objects;
+  int objectCount() const { return int(objects.size()); }
+  // Channels of the network's one output: (C + 1) segmentation logits, D embedding, C centre
+  // logits, 2 box sizes, at stride 4 of the input.
+  int outputChannels() const { return (objectCount() + 1) + embedding_dim + objectCount() + 2; }
+};
+
+// Reads and checks a model file; InputError naming the file (and the entry) when it is not one,
+// is truncated, or its arrays disagree in shape.
+ModelFile readModelFile(const std::filesystem::path& cmap);
+
+// The network of a model file on libtorch (CPU; a CUDA device when libtorch has one).
+class TorchNetwork {
+ public:
+  explicit TorchNetwork(const ModelFile& model);
+  ~TorchNetwork();
+  TorchNetwork(const TorchNetwork&) = delete;
+  TorchNetwork& operator=(const TorchNetwork&) = delete;
+  // `image`: [3, H, W] normalized RGB at the model's input size. Returns the output
+  // [outputChannels, H/4, W/4], row-major.
+  std::vector<float> run(const std::vector<float>& image) const;
+  std::string device() const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace canomap
