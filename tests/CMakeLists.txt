@@ -71,3 +71,15 @@ target_include_directories(trainer_unit_tests PRIVATE ${PROJECT_SOURCE_DIR}/trai
 target_include_directories(trainer_unit_tests SYSTEM PRIVATE ${TORCH_INCLUDE_DIRS} ${OpenCV_INCLUDE_DIRS})
 add_test(NAME cli.train COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/train.sh $<TARGET_FILE:canomap> ${SYSTEM_PYTHON} ${CMAKE_BINARY_DIR}/test-scratch/train)
 set_tests_properties(cli.train PROPERTIES LABELS "cli;blender" TIMEOUT 900)
+
+# Inference: the pose solvers, the matcher and the metrics (unit), then infer and eval end to end.
+canomap_unit_test(inference_unit_tests inference/pose_test.cpp inference/matching_test.cpp)
+target_link_libraries(inference_unit_tests PRIVATE canomap_inference ${OpenCV_LIBS})
+target_include_directories(inference_unit_tests PRIVATE ${PROJECT_SOURCE_DIR}/inference/src)
+target_include_directories(inference_unit_tests SYSTEM PRIVATE ${OpenCV_INCLUDE_DIRS})
+canomap_unit_test(inference_metrics_tests inference/metrics_test.cpp)
+target_link_libraries(inference_metrics_tests PRIVATE canomap_inference)
+target_include_directories(inference_metrics_tests PRIVATE ${PROJECT_SOURCE_DIR}/inference/src)
+set(BOP_TOOLKIT ${PROJECT_SOURCE_DIR}/../shared/third_party/bop_toolkit)
+target_compile_definitions(inference_metrics_tests PRIVATE CANOMAP_BOP_TOOLKIT="${BOP_TOOLKIT}" CANOMAP_PYTHON="${SYSTEM_PYTHON}"
+  CANOMAP_BOP_METRICS_SCRIPT="${CMAKE_CURRENT_SOURCE_DIR}/inference/bop_metrics.py")

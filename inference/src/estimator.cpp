@@ -287,11 +287,7 @@ FrameResult Estimator::solve(const Frame& frame, const OutputMaps& maps, const P
         ro.inlier_threshold_m = threshold;
         ro.max_iterations = o.ransac_iterations;
         ro.seed = o.seed;
-        RansacResult best = ransacRigid(M, X, ro);
-        if (o.mirror && !mirror_pts.empty()) {
-          RansacResult m = ransacRigid(toPoints(mirror_pts), X, ro);
-          if (m.ok && (!best.ok || m.inliers.size() > best.inliers.size())) best = m, use_mirror = true;
-        }
+        const RansacResult best = ransacRigidOrMirror(M, o.mirror ? toPoints(mirror_pts) : Points(3, 0), X, ro, &use_mirror);
         if (best.ok) {
           inst.ok = true;
           inst.T_cam_obj = best.T;

@@ -15,8 +15,9 @@ double addError(const Pose& est, const Pose& gt, const Vertices& p) {
 }
 
 double addsError(const Pose& est, const Pose& gt, const Vertices& p, const PointKdTree& tree) {
-  // min_j |E x_i - G x_j| = min_j |G^-1 E x_i - x_j|: one nearest-neighbour query in the model frame.
-  const Pose M = gt.inverse() * est;
+  // As the toolkit's `adi`: from each ground-truth point to the nearest estimated one,
+  // min_j |G x_i - E x_j| = min_j |E^-1 G x_i - x_j|, one nearest-neighbour query in the model frame.
+  const Pose M = est.inverse() * gt;
   double s = 0;
   for (Eigen::Index i = 0; i < p.rows(); ++i) {
     double d2 = 0;

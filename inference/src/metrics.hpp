@@ -13,7 +13,7 @@ namespace canomap::inference {
 
 // Mean distance between the points under the two poses.
 double addError(const Pose& est, const Pose& gt, const Vertices& points);
-// Mean distance from each point under `est` to the nearest point under `gt` (tree: of `points`).
+// Mean distance from each point under `gt` to the nearest point under `est` (tree: of `points`).
 double addsError(const Pose& est, const Pose& gt, const Vertices& points, const PointKdTree& tree);
 // Maximum distance between the points under the two poses (no symmetries: the identity alone).
 double mssdError(const Pose& est, const Pose& gt, const Vertices& points);

@@ -55,6 +55,16 @@ RansacResult ransacRigid(const Points& model, const Points& observed, const Rans
   const double thr2 = o.inlier_threshold_m * o.inlier_threshold_m;
   std::mt19937_64 rng(o.seed);
   std::uniform_int_distribution<int> pick(0, n - 1);
+  // The subset hypotheses are scored on.
+  std::vector<int> subset;
+  if (o.score_sample > 0 && n > o.score_sample) {
+    std::vector<int> all(static_cast<size_t>(n));
+    for (int i = 0; i < n; ++i) all[size_t(i)] = i;
+    for (int i = 0; i < o.score_sample; ++i) std::swap(all[size_t(i)], all[size_t(i + int(rng() % uint64_t(n - i)))]);
+    subset.assign(all.begin(), all.begin() + o.score_sample);
+    std::sort(subset.begin(), subset.end());
+  }
+  const Points sm = subset.empty() ? model : columns(model, subset), so = subset.empty() ? observed : columns(observed, subset);
   int best = -1;
   Pose best_T = Pose::Identity();
   int needed = o.max_iterations;
@@ -75,18 +85,19 @@ RansacResult ransacRigid(const Points& model, const Points& observed, const Rans
     for (int i = 0; i < 3; ++i) m3.col(i) = model.col(idx[i]), o3.col(i) = observed.col(idx[i]);
     Pose T;
     if (!fitRigid(m3, o3, T)) continue;
-    const int count = countInliers(model, observed, T, thr2, nullptr);
+    const int count = countInliers(sm, so, T, thr2, nullptr);
     if (count > best) {
       best = count;
       best_T = T;
-      const double w = double(count) / n;
+      const double w = double(count) / double(sm.cols());
       const double denom = std::log(std::max(1e-12, 1 - w * w * w));
       needed = denom < 0 ? int(std::ceil(std::log(1 - o.confidence) / denom)) : o.max_iterations;
     }
   }
-  if (best < 3) return r;
+  if (best < 3 && subset.empty()) return r;
   std::vector<int> inliers;
   countInliers(model, observed, best_T, thr2, &inliers);
+  if (inliers.size() < 3) return r;
   for (int k = 0; k < o.refinements; ++k) {
     Pose T;
     if (!fitRigid(columns(model, inliers), columns(observed, inliers), T)) break;
@@ -105,6 +116,19 @@ RansacResult ransacRigid(const Points& model, const Points& observed, const Rans
   for (int i : inliers) s += (best_T * Eigen::Vector3d(model.col(i)) - observed.col(i)).squaredNorm();
   r.rms_m = std::sqrt(s / std::max<size_t>(1, inliers.size()));
   return r;
+}
+
+RansacResult ransacRigidOrMirror(const Points& model, const Points& mirrored_model, const Points& observed, const RansacOptions& o, bool* mirrored) {
+  RansacResult best = ransacRigid(model, observed, o);
+  if (mirrored) *mirrored = false;
+  if (mirrored_model.cols() == model.cols() && model.cols() > 0) {
+    RansacResult m = ransacRigid(mirrored_model, observed, o);
+    if (m.ok && (!best.ok || m.inliers.size() > best.inliers.size())) {
+      best = std::move(m);
+      if (mirrored) *mirrored = true;
+    }
+  }
+  return best;
 }
 
 Pose refineIcp(const Vertices& mesh_vertices, const Vertices& mesh_normals, const Points& observed, const Pose& T0, const IcpOptions& o, double* rms_m,

@@ -23,6 +23,9 @@ struct RansacOptions {
   int max_iterations = 1000;          // minimal samples at most (fewer once the confidence is reached)
   double confidence = 0.999;
   int refinements = 3;                // least-squares refits on the inliers, then re-scoring
+  // Hypotheses are scored on a fixed random subset of this many correspondences (all when fewer);
+  // the best one's inliers and refinements use every correspondence.
+  int score_sample = 1000;
   uint64_t seed = 0;
 };
 
@@ -38,6 +41,13 @@ struct RansacResult {
 // observation by more than twice the threshold are rejected before a fit), scored by inlier
 // count, then refined by least squares on the inliers.
 RansacResult ransacRigid(const Points& model, const Points& observed, const RansacOptions& options);
+
+// RANSAC on the matches and on their mirror images (each match's vertex replaced by its mirror
+// vertex, for objects with a mirror plane; `mirrored_model` empty otherwise): a network that
+// confuses left and right gives a consistent pose only for the mirrored set. Keeps the set with
+// more inliers and says which in *mirrored.
+RansacResult ransacRigidOrMirror(const Points& model, const Points& mirrored_model, const Points& observed, const RansacOptions& options,
+                                 bool* mirrored);
 
 struct IcpOptions {
   int iterations = 15;

@@ -1,0 +1,25 @@
+"""Pose errors by the BOP toolkit's own code (bop_toolkit_lib.pose_error) for the cases that
+tests/inference/metrics_test.cpp writes: python3 bop_metrics.py IN.json OUT.json"""
+import json
+import sys
+
+import numpy as np
+from bop_toolkit_lib import pose_error
+
+cases = json.load(open(sys.argv[1]))
+pts = np.array(cases["points_mm"], dtype=np.float64)
+K = np.array(cases["K"], dtype=np.float64).reshape(3, 3)
+identity = [{"R": np.eye(3), "t": np.zeros((3, 1))}]
+out = []
+for c in cases["cases"]:
+    Re, te = np.array(c["R_est"]).reshape(3, 3), np.array(c["t_est_mm"]).reshape(3, 1)
+    Rg, tg = np.array(c["R_gt"]).reshape(3, 3), np.array(c["t_gt_mm"]).reshape(3, 1)
+    out.append({
+        "add": pose_error.add(Re, te, Rg, tg, pts),
+        "adi": pose_error.adi(Re, te, Rg, tg, pts),
+        "mssd": float(pose_error.mssd(Re, te, Rg, tg, pts, identity)),
+        "mspd": float(pose_error.mspd(Re, te, Rg, tg, K, pts, identity)),
+        "re": pose_error.re(Re, Rg),
+        "te": pose_error.te(te, tg),
+    })
+json.dump(out, open(sys.argv[2], "w"))
