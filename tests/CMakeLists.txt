@@ -83,3 +83,5 @@ target_include_directories(inference_metrics_tests PRIVATE ${PROJECT_SOURCE_DIR}
 set(BOP_TOOLKIT ${PROJECT_SOURCE_DIR}/../shared/third_party/bop_toolkit)
 target_compile_definitions(inference_metrics_tests PRIVATE CANOMAP_BOP_TOOLKIT="${BOP_TOOLKIT}" CANOMAP_PYTHON="${SYSTEM_PYTHON}"
   CANOMAP_BOP_METRICS_SCRIPT="${CMAKE_CURRENT_SOURCE_DIR}/inference/bop_metrics.py")
+add_test(NAME cli.infer COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/infer.sh $<TARGET_FILE:canomap> ${SYSTEM_PYTHON} ${BOP_TOOLKIT} ${CMAKE_BINARY_DIR}/test-scratch/infer)
+set_tests_properties(cli.infer PROPERTIES LABELS "cli;blender" TIMEOUT 900)

@@ -109,8 +109,6 @@ InferReport runInfer(const InferOptions& o) {
     frames.push_back(singleFrame(o.input, o.depth, o.intrinsics, o.image_id, o.depth_scale));
   }
   const std::vector<int> obj_ids = objectIds(est.model(), o.input);
-  fs::create_directories(o.output);
-  if (!o.viz.empty()) fs::create_directories(o.viz);
   PoseOptions pose = o.pose;
   InferReport report;
   BopResults results;
@@ -125,6 +123,8 @@ InferReport runInfer(const InferOptions& o) {
       const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
       total_ms += ms;
       json j = frameJson(ref, frame, r, est, obj_ids);
+      fs::create_directories(o.output);  // once a frame has succeeded: a bad input leaves nothing behind
+      if (!o.viz.empty()) fs::create_directories(o.viz);
       j["timings_ms"]["total"] = ms;
       writeFileAtomic(o.output / (ref.name + ".json"), j.dump(1) + "\n");
       for (const InstanceResult& inst : r.instances)
@@ -145,7 +145,7 @@ InferReport runInfer(const InferOptions& o) {
     bar.advance();
   }
   bar.finish();
-  results.write(o.output / "results.csv");
+  if (report.images > 0) results.write(o.output / "results.csv");
   report.mean_ms = report.images ? total_ms / report.images : 0;
   return report;
 }

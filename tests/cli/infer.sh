@@ -1,0 +1,174 @@
+#!/usr/bin/env bash
+# canomap infer / eval at CI size: a duck model trained for a few steps on a tiny generated
+# dataset, run on held-out frames of another seed.
+#  - infer on a BOP split writes a JSON per image and a results.csv that the BOP toolkit's own
+#    reader loads; one image given alone gives the same poses as in the folder run;
+#  - the ONNX file through OpenCV DNN gives the libtorch poses; --paper, RGB-only (PnP), parts;
+#  - eval's ADD-S and MSSD per target equal the BOP toolkit's adi and mssd computed from the
+#    results.csv poses and the dataset's scene_gt.json;
+#  - bad inputs (sizes, intrinsics, depth format, truncated or foreign model, parts out of range)
+#    fail with one clear line; a folder run reports a bad frame and goes on.
+set -euo pipefail
+CANOMAP=$(realpath "$1") PYTHON=$2 BOP=$(realpath "$3") OUT=$(realpath -m "$4")
+rm -rf "$OUT" && mkdir -p "$OUT" && cd "$OUT"
+fail() { echo "FAIL: $*" >&2; exit 1; }
+
+"$CANOMAP" prepare /usr/share/assimp/models/Collada/duck.dae -o duck --diameter 0.12 -q > /dev/null
+"$CANOMAP" generate duck -o data -n 16 --resolution 160x120 --samples 4 --seed 2 -q > /dev/null
+"$CANOMAP" generate duck -o held -n 4 --resolution 160x120 --samples 4 --seed 9 -q > /dev/null
+"$CANOMAP" train data --steps 60 --batch 4 --input 160x120 --validate-every 1000 --seed 5 -j 2 -q -o run > /dev/null
+"$CANOMAP" export run -o duck.cmap --onnx duck.onnx > /dev/null
+
+# Parts: the duck's front and back halves along its canonical x axis.
+"$PYTHON" - <<'PY'
+import json
+lines = open("duck/canonical.ply", "rb").read().split(b"end_header\n", 1)
+header = lines[0].decode()
+n = int([l for l in header.splitlines() if l.startswith("element vertex")][0].split()[-1])
+import numpy as np
+props = [l.split()[-1] for l in header.splitlines() if l.startswith("property") and "list" not in l]
+binary = "binary_little_endian" in header
+assert binary, header
+types = [l.split()[1] for l in header.splitlines() if l.startswith("property") and "list" not in l]
+dt = np.dtype([(p, {"float": "<f4", "double": "<f8", "uchar": "u1", "int": "<i4"}[t]) for p, t in zip(props, types)])
+v = np.frombuffer(lines[1], dtype=dt, count=n)
+front = [int(i) for i in np.nonzero(v["x"] > 0)[0]]
+back = [int(i) for i in np.nonzero(v["x"] <= 0)[0]]
+json.dump({"version": 1, "object": "duck", "parts": [{"name": "front", "vertices": front}, {"name": "back", "vertices": back}]}, open("parts.json", "w"))
+json.dump({"version": 1, "object": "duck", "parts": [{"name": "bad", "vertices": [0, n]}]}, open("bad_parts.json", "w"))
+PY
+
+SPLIT=held/train_pbr
+"$CANOMAP" infer duck.cmap $SPLIT -o inf --parts parts.json --viz viz --quiet > inf.log || fail "infer on a split: $(cat inf.log)"
+[ "$(ls inf/*.json | wc -l)" -eq 4 ] || fail "expected 4 per-image JSON files, got $(ls inf)"
+[ "$(ls viz/*.png | wc -l)" -eq 4 ] || fail "expected 4 overlays"
+"$PYTHON" - "$BOP" <<'PY'
+import json, glob, sys
+sys.path.insert(0, sys.argv[1])
+import imageio
+sys.modules["imageio.v2"] = imageio  # Debian's imageio 2.4 has no v2 module (the toolkit's README)
+import numpy as np
+from bop_toolkit_lib import inout
+rows = inout.load_bop_results("inf/results.csv")
+found = 0
+for f in sorted(glob.glob("inf/*.json")):
+    j = json.load(open(f))
+    for inst in j["instances"]:
+        T = np.array(inst["object"]["T_cam_obj"])
+        assert T.shape == (4, 4) and np.allclose(T[3], [0, 0, 0, 1])
+        R = T[:3, :3]
+        assert np.allclose(R @ R.T, np.eye(3), atol=1e-9), "not a rotation"
+        assert {p["name"] for p in inst["parts"]} == {"front", "back"}
+        for p in inst["parts"]:
+            assert np.allclose(np.array(p["T_cam_part"])[:3, :3], R), "a part's orientation is not the object's"
+        if inst["object"]["found"]:
+            found += 1
+            r = [r for r in rows if r["im_id"] == j["im_id"] and r["scene_id"] == j["scene_id"]][0]
+            assert np.allclose(r["R"], R, atol=1e-8) and np.allclose(r["t"].ravel(), 1000 * T[:3, 3], atol=1e-4), "results.csv differs from the JSON"
+    assert set(j["timings_ms"]) >= {"network", "matching", "pose", "total"}
+assert len(rows) == found and found >= 1, (len(rows), found)
+print(f"results.csv: {len(rows)} estimates read by bop_toolkit's inout.load_bop_results, equal to the JSON poses")
+PY
+
+# One image given alone: the same poses as in the folder run.
+"$CANOMAP" infer duck.cmap $SPLIT/000000/rgb/000001.png --depth $SPLIT/000000/depth/000001.png \
+    --intrinsics $SPLIT/000000/scene_camera.json --parts parts.json -o one --quiet > /dev/null || fail "infer on one image"
+"$PYTHON" - <<'PY'
+import json
+a, b = json.load(open("one/000001.json")), json.load(open("inf/000000_000001.json"))
+assert [i["object"]["T_cam_obj"] for i in a["instances"]] == [i["object"]["T_cam_obj"] for i in b["instances"]], "one image and the folder run differ"
+PY
+
+# The ONNX file through OpenCV DNN: the same instances and poses (within 1 mm and 0.1 degrees).
+"$CANOMAP" infer duck.cmap $SPLIT -o inf_onnx --onnx duck.onnx --parts parts.json --quiet > /dev/null || fail "infer --onnx"
+"$PYTHON" - <<'PY'
+import json, glob
+import numpy as np
+n = 0
+for f in sorted(glob.glob("inf/*.json")):
+    a, b = json.load(open(f)), json.load(open(f.replace("inf/", "inf_onnx/")))
+    assert b["network"].startswith("OpenCV DNN"), b["network"]
+    assert len(a["instances"]) == len(b["instances"]), f
+    for x, y in zip(a["instances"], b["instances"]):
+        assert abs(x["mask_pixels"] - y["mask_pixels"]) <= 2, (x["mask_pixels"], y["mask_pixels"])
+        if not (x["object"]["found"] and y["object"]["found"]):
+            continue
+        Ta, Tb = np.array(x["object"]["T_cam_obj"]), np.array(y["object"]["T_cam_obj"])
+        angle = np.degrees(np.arccos(np.clip((np.trace(Ta[:3, :3].T @ Tb[:3, :3]) - 1) / 2, -1, 1)))
+        assert np.linalg.norm(Ta[:3, 3] - Tb[:3, 3]) < 1e-3 and angle < 0.1, (f, angle, np.linalg.norm(Ta[:3, 3] - Tb[:3, 3]))
+        n += 1
+assert n >= 1
+print(f"ONNX via OpenCV DNN: {n} poses equal to libtorch's within 1 mm / 0.1 deg")
+PY
+
+# Algorithm 1 as the paper states it, and RGB only.
+"$CANOMAP" infer duck.cmap $SPLIT -o inf_paper --paper --theta0 2 --theta1 2 --quiet > /dev/null || fail "infer --paper"
+grep -q '"method": "paper"' inf_paper/000000_000000.json || fail "--paper did not run Algorithm 1"
+"$CANOMAP" infer duck.cmap $SPLIT -o inf_rgb --depth-source none --quiet > /dev/null || fail "infer RGB only"
+grep -q '"rgb_only": true' inf_rgb/000000_000000.json || fail "RGB-only output not flagged"
+grep -q '"method": "pnp"' inf_rgb/000000_000000.json || fail "RGB-only did not use PnP"
+
+# eval: the report, and its per-target ADD-S and MSSD against the BOP toolkit on infer's poses.
+"$CANOMAP" eval duck.cmap held -o report --quiet > eval.log || fail "eval: $(cat eval.log)"
+for f in report.md frames.csv recall.png errors.png; do [ -s report/$f ] || fail "eval wrote no $f"; done
+grep -q "M1" report/report.md || fail "report.md has no M1"
+"$PYTHON" - "$BOP" <<'PY'
+import csv, json, sys
+sys.path.insert(0, sys.argv[1])
+import imageio
+sys.modules["imageio.v2"] = imageio  # Debian's imageio 2.4 has no v2 module (the toolkit's README)
+import numpy as np
+from bop_toolkit_lib import inout, pose_error
+rows = inout.load_bop_results("inf/results.csv")
+lines = open("duck/canonical.ply", "rb").read().split(b"end_header\n", 1)
+n = int([l for l in lines[0].decode().splitlines() if l.startswith("element vertex")][0].split()[-1])
+props = [l.split() for l in lines[0].decode().splitlines() if l.startswith("property") and "list" not in l]
+dt = np.dtype([(p[2], {"float": "<f4", "double": "<f8", "uchar": "u1"}[p[1]]) for p in props])
+v = np.frombuffer(lines[1], dtype=dt, count=n)
+pts = 1000 * np.stack([v["x"], v["y"], v["z"]], 1).astype(np.float64)
+gt = json.load(open("held/train_pbr/000000/scene_gt.json"))
+ours = {(int(r["im_id"]), int(r["gt_id"])): r for r in csv.DictReader(open("report/frames.csv")) if r["method"].startswith("default")}
+checked = 0
+for r in rows:
+    g = gt[str(r["im_id"])][0]
+    Rg, tg = np.array(g["cam_R_m2c"]).reshape(3, 3), np.array(g["cam_t_m2c"]).reshape(3, 1)
+    adi = pose_error.adi(r["R"], r["t"], Rg, tg, pts)
+    mssd = pose_error.mssd(r["R"], r["t"], Rg, tg, pts, [{"R": np.eye(3), "t": np.zeros((3, 1))}])
+    o = ours[(r["im_id"], 0)]
+    assert abs(1000 * float(o["adds_m"]) - adi) < 1e-3 * max(1, adi), (o["adds_m"], adi)
+    assert abs(1000 * float(o["mssd_m"]) - mssd) < 1e-3 * max(1, mssd), (o["mssd_m"], mssd)
+    checked += 1
+assert checked >= 1
+print(f"eval: ADD-S and MSSD of {checked} targets equal bop_toolkit's adi and mssd on infer's poses")
+PY
+
+# Bad inputs: one clear line naming the file, a non-zero exit, nothing written.
+IMG=$SPLIT/000000/rgb/000000.png DEPTH=$SPLIT/000000/depth/000000.png CAM=$SPLIT/000000/scene_camera.json
+expect_error() {  # expect_error WHAT PATTERN -- command...
+  local what=$1 pattern=$2
+  shift 3
+  if "$@" > bad.log 2>&1; then fail "$what was accepted"; fi
+  grep -q "$pattern" bad.log || fail "$what: unclear error: $(cat bad.log)"
+  [ "$(grep -c 'error' bad.log)" -eq 1 ] || fail "$what: more than one error line: $(cat bad.log)"
+}
+"$PYTHON" -c "
+import cv2, numpy as np
+d = cv2.imread('$DEPTH', cv2.IMREAD_UNCHANGED)
+cv2.imwrite('small_depth.png', cv2.resize(d, (80, 60), interpolation=cv2.INTER_NEAREST))
+cv2.imwrite('depth8.png', (d // 256).astype(np.uint8))
+"
+expect_error "depth of another size" "small_depth.png.*80x60" -- "$CANOMAP" infer duck.cmap $IMG --depth small_depth.png --intrinsics $CAM -o bad1
+expect_error "no intrinsics" "intrinsics" -- "$CANOMAP" infer duck.cmap $IMG --depth $DEPTH -o bad2
+expect_error "8-bit depth" "depth8.png" -- "$CANOMAP" infer duck.cmap $IMG --depth depth8.png --intrinsics $CAM -o bad3
+expect_error "malformed intrinsics" "intrinsics" -- "$CANOMAP" infer duck.cmap $IMG --intrinsics 1,2,x -o bad4
+head -c 100000 duck.cmap > truncated.cmap
+expect_error "a truncated model" "truncated.cmap" -- "$CANOMAP" infer truncated.cmap $IMG --intrinsics $CAM -o bad5
+expect_error "a foreign model" "checkpoint.pt.*canomap_config" -- "$CANOMAP" infer run/checkpoint.pt $IMG --intrinsics $CAM -o bad6
+expect_error "parts out of range" "bad_parts.json.*parts\[0\].vertices" -- "$CANOMAP" infer duck.cmap $IMG --intrinsics $CAM --parts bad_parts.json -o bad7
+for d in bad1 bad2 bad3 bad4 bad5 bad6 bad7; do [ ! -e $d ] || [ -z "$(ls -A $d)" ] || fail "$d: a failed run left files"; done
+# A folder with one broken frame: reported, the others still inferred, exit status 1.
+cp -r held broken && echo "not a png" > broken/train_pbr/000000/rgb/000002.png
+if "$CANOMAP" infer duck.cmap broken/train_pbr -o inf_broken --quiet > broken.log 2>&1; then fail "a broken frame gave exit status 0"; fi
+grep -q "000002.png.*frame skipped" broken.log || fail "the broken frame was not named: $(cat broken.log)"
+[ "$(ls inf_broken/*.json | wc -l)" -eq 3 ] || fail "the other frames were not inferred"
+echo "infer/eval: all checks passed"
