@@ -9,3 +9,6 @@ target_link_libraries(raycast_bench PRIVATE canomap_annotator canomap_core embre
 # preloaded into the Open3D run of run_raycast_bench.py only, sets them (see bench/README.md).
 add_library(embree_mask_shim SHARED embree_mask_shim.c)
 target_link_libraries(embree_mask_shim PRIVATE ${CMAKE_DL_LIBS})
+add_executable(matching_bench matching_bench.cpp)
+target_link_libraries(matching_bench PRIVATE canomap_inference canomap_core BLAS::BLAS)
+target_include_directories(matching_bench PRIVATE ${PROJECT_SOURCE_DIR}/inference/src)
