@@ -169,6 +169,8 @@ int main(int argc, char** argv) {
     c->add_flag("!--no-icp", p.icp, "Skip the point-to-plane ICP refinement against depth");
     c->add_flag("!--no-mirror", p.mirror, "Do not test the symmetry-mapped matches");
     c->add_option("--pixel-step", p.pixel_step, "Match every n-th pixel (0: one per network input pixel)")->check(CLI::Range(0, 64))->capture_default_str();
+    c->add_option("--max-correspondences", p.max_correspondences, "Sample a larger instance on a coarser grid (0: every sampled pixel)")
+        ->check(CLI::NonNegativeNumber)->capture_default_str();
     c->add_option("--centre-threshold", p.centre_threshold, "Instance centre heatmap threshold")->check(CLI::Range(0.01, 0.99))->capture_default_str();
     c->add_option("--min-pixels", p.min_pixels, "Drop instances with fewer mask pixels")->check(CLI::Range(1, 100000000))->capture_default_str();
     c->add_option("--seed", p.seed, "RANSAC seed")->capture_default_str();

@@ -25,6 +25,7 @@ double msSince(std::chrono::steady_clock::time_point t0) {
 
 struct Peak {
   double u = 0, v = 0, w = 1, h = 1;  // image pixels
+  float score = 0;                     // centre logit
 };
 
 // CenterNet decoding: local maxima (3x3) of the object's centre probability above the threshold.
@@ -51,9 +52,18 @@ std::vector<Peak> centrePeaks(const OutputMaps& maps, int object, double thresho
       p.v = (y - t.ty) / t.scale;
       p.w = std::max(4.0, maps.at(sc, j, i) * maps.inputWidth() / t.scale);
       p.h = std::max(4.0, maps.at(sc + 1, j, i) * maps.inputHeight() / t.scale);
+      p.score = v;
       peaks.push_back(p);
     }
-  return peaks;
+  // A weaker peak inside the middle half of a stronger one's box is the same instance.
+  std::sort(peaks.begin(), peaks.end(), [](const Peak& a, const Peak& b) { return a.score > b.score; });
+  std::vector<Peak> kept;
+  for (const Peak& p : peaks) {
+    bool inside = false;
+    for (const Peak& k : kept) inside = inside || (std::abs(p.u - k.u) < 0.25 * k.w && std::abs(p.v - k.v) < 0.25 * k.h);
+    if (!inside) kept.push_back(p);
+  }
+  return kept;
 }
 
 Points toPoints(const std::vector<Eigen::Vector3d>& v) {
@@ -111,7 +121,9 @@ std::vector<std::vector<Part>> readParts(const fs::path& file, const ModelFile& 
 }
 
 Estimator::Estimator(const fs::path& cmap, const fs::path& onnx, const fs::path& parts_file) : model_(readModelFile(cmap)) {
-  network_ = onnx.empty() ? openTorchNetwork(model_) : openOnnxNetwork(onnx, model_);
+  // An ONNX model file carries the network too: OpenCV DNN runs it, libtorch is not used.
+  const fs::path graph = !onnx.empty() ? onnx : cmap.extension() == ".onnx" ? cmap : fs::path();
+  network_ = graph.empty() ? openTorchNetwork(model_) : openOnnxNetwork(graph, model_);
   parts_ = readParts(parts_file, model_);
   for (const ModelObject& o : model_.objects) {
     normals_.push_back(vertexNormals(o.vertices, o.faces));
@@ -182,6 +194,11 @@ FrameResult Estimator::solve(const Frame& frame, const OutputMaps& maps, const P
       }
     for (InstanceResult& inst : found) {
       if (inst.mask_pixels < o.min_pixels || inst.pixels.size() < 3) continue;
+      // Large instances: a coarser grid, so that matching and pose stay within their budget.
+      if (o.max_correspondences > 0 && int64_t(inst.pixels.size()) > o.max_correspondences) {
+        const int coarse = step * int(std::ceil(std::sqrt(double(inst.pixels.size()) / double(o.max_correspondences))));
+        std::erase_if(inst.pixels, [&](const Eigen::Vector2i& p) { return p.x() % coarse != 0 || p.y() % coarse != 0; });
+      }
       inst.object = obj;
       result.instances.push_back(std::move(inst));
     }

@@ -55,7 +55,8 @@ std::vector<FrameRef> listSplitFrames(const fs::path& split_dir, const std::stri
     std::sort(scenes.begin(), scenes.end());
   }
   if (scenes.empty()) throw InputError(split_dir, "", "not a BOP split or scene folder (no scene_camera.json in it or its subfolders)");
-  const std::string depth_dir = depth_source == "sensor" ? "depth_sensor" : "depth";
+  // The generator's Kinect-like depth lies in SCENE/canomap/depth_sensor/ (BOP's depth/ is exact).
+  const fs::path depth_dir = depth_source == "sensor" ? fs::path("canomap") / "depth_sensor" : fs::path("depth");
   std::vector<FrameRef> frames;
   for (const fs::path& scene : scenes) {
     int scene_id = 0;

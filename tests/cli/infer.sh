@@ -3,7 +3,7 @@
 # dataset, run on held-out frames of another seed.
 #  - infer on a BOP split writes a JSON per image and a results.csv that the BOP toolkit's own
 #    reader loads; one image given alone gives the same poses as in the folder run;
-#  - the ONNX file through OpenCV DNN gives the libtorch poses; --paper, RGB-only (PnP), parts;
+#  - the ONNX file alone (OpenCV DNN) gives the libtorch poses; --paper, RGB-only (PnP), parts;
 #  - eval's ADD-S and MSSD per target equal the BOP toolkit's adi and mssd computed from the
 #    results.csv poses and the dataset's scene_gt.json;
 #  - bad inputs (sizes, intrinsics, depth format, truncated or foreign model, parts out of range)
@@ -79,8 +79,9 @@ a, b = json.load(open("one/000001.json")), json.load(open("inf/000000_000001.jso
 assert [i["object"]["T_cam_obj"] for i in a["instances"]] == [i["object"]["T_cam_obj"] for i in b["instances"]], "one image and the folder run differ"
 PY
 
-# The ONNX file through OpenCV DNN: the same instances and poses (within 1 mm and 0.1 degrees).
-"$CANOMAP" infer duck.cmap $SPLIT -o inf_onnx --onnx duck.onnx --parts parts.json --quiet > /dev/null || fail "infer --onnx"
+# The ONNX file alone (network through OpenCV DNN, mesh data from its initializers): the same
+# instances and poses (within 1 mm and 0.1 degrees).
+"$CANOMAP" infer duck.onnx $SPLIT -o inf_onnx --parts parts.json --quiet > /dev/null || fail "infer with the ONNX file"
 "$PYTHON" - <<'PY'
 import json, glob
 import numpy as np

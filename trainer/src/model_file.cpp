@@ -1,6 +1,11 @@
 #include "canomap/trainer/model_file.hpp"
 
+#include <onnx/onnx_pb.h>
+
 #include <cstring>
+#include <fstream>
+#include <functional>
+#include <map>
 
 #include "canomap/core/error.hpp"
 #include "model.hpp"
@@ -24,18 +29,6 @@ torch::serialize::InputArchive openArchive(const fs::path& cmap) {
   return archive;
 }
 
-torch::Tensor entry(torch::serialize::InputArchive& archive, const fs::path& cmap, const std::string& key) {
-  torch::Tensor t;
-  bool found = false;
-  try {
-    found = archive.try_read(key, t);
-  } catch (const c10::Error& e) {
-    throw InputError(cmap, key, "unreadable entry (truncated file?)");
-  }
-  if (!found) throw InputError(cmap, key, "missing: not a model file made by canomap export");
-  return t.contiguous();
-}
-
 trainer::ModelConfig networkConfig(const ModelFile& m) {
   trainer::ModelConfig mc;
   mc.arch = m.arch;
@@ -45,16 +38,38 @@ trainer::ModelConfig networkConfig(const ModelFile& m) {
   return mc;
 }
 
-}  // namespace
+// An array of a model file, whatever the container.
+struct RawArray {
+  enum Type { F32, I32, U8 } type = F32;
+  std::vector<int64_t> dims;
+  std::string bytes;
+  const float* f32() const { return reinterpret_cast<const float*>(bytes.data()); }
+  const int32_t* i32() const { return reinterpret_cast<const int32_t*>(bytes.data()); }
+  int64_t count() const {
+    int64_t n = 1;
+    for (int64_t d : dims) n *= d;
+    return n;
+  }
+};
+using ArrayReader = std::function<bool(const std::string& key, RawArray& out)>;
 
-ModelFile readModelFile(const fs::path& cmap) {
-  auto archive = openArchive(cmap);
+const char* typeName(RawArray::Type t) { return t == RawArray::F32 ? "float32" : t == RawArray::I32 ? "int32" : "uint8"; }
+
+RawArray need(const ArrayReader& read, const fs::path& file, const std::string& key, RawArray::Type type) {
+  RawArray a;
+  if (!read(key, a)) throw InputError(file, key, "missing: not a model file made by canomap export");
+  if (a.type != type) throw InputError(file, key, std::string("expected ") + typeName(type));
+  if (int64_t(a.bytes.size()) != a.count() * (type == RawArray::U8 ? 1 : 4)) throw InputError(file, key, "size does not match its shape (truncated?)");
+  return a;
+}
+
+// Fills and checks a ModelFile from its arrays: the same rules for .cmap and ONNX files.
+ModelFile modelFromArrays(const fs::path& file, const ArrayReader& read) {
   ModelFile m;
-  m.path = cmap;
-  const torch::Tensor text = entry(archive, cmap, "canomap_config");
-  if (text.scalar_type() != torch::kUInt8) throw InputError(cmap, "canomap_config", "expected the config as bytes");
+  m.path = file;
+  const RawArray text = need(read, file, "canomap_config", RawArray::U8);
   try {
-    m.config = json::parse(std::string(reinterpret_cast<const char*>(text.data_ptr<uint8_t>()), size_t(text.numel())));
+    m.config = json::parse(text.bytes);
     m.arch = m.config.at("config").get<std::string>();
     m.input_width = m.config.at("input").at(0).get<int>();
     m.input_height = m.config.at("input").at(1).get<int>();
@@ -68,40 +83,131 @@ ModelFile readModelFile(const fs::path& cmap) {
       m.objects.push_back(std::move(obj));
     }
   } catch (const json::exception& e) {
-    throw InputError(cmap, "canomap_config", std::string("malformed: ") + e.what());
+    throw InputError(file, "canomap_config", std::string("malformed: ") + e.what());
   }
-  if (m.objects.empty()) throw InputError(cmap, "canomap_config.objects", "no objects");
+  if (m.objects.empty()) throw InputError(file, "canomap_config.objects", "no objects");
   if (m.input_width % 4 != 0 || m.input_height % 4 != 0 || m.input_width <= 0 || m.input_height <= 0)
-    throw InputError(cmap, "canomap_config.input", "the input size must be a positive multiple of 4");
+    throw InputError(file, "canomap_config.input", "the input size must be a positive multiple of 4");
   for (size_t i = 0; i < m.objects.size(); ++i) {
     ModelObject& o = m.objects[i];
     const std::string prefix = "object" + std::to_string(i) + "/";
     const int64_t n = o.vertex_count;
-    const torch::Tensor E = entry(archive, cmap, prefix + "vertex_embeddings");
-    if (E.dim() != 2 || E.size(0) != n || E.size(1) != m.embedding_dim || E.scalar_type() != torch::kFloat)
-      throw InputError(cmap, prefix + "vertex_embeddings", "expected [" + std::to_string(n) + ", " + std::to_string(m.embedding_dim) + "] float32");
-    o.embeddings.assign(E.data_ptr<float>(), E.data_ptr<float>() + E.numel());
-    const torch::Tensor V = entry(archive, cmap, prefix + "vertices");
-    if (V.dim() != 2 || V.size(0) != n || V.size(1) != 3 || V.scalar_type() != torch::kFloat)
-      throw InputError(cmap, prefix + "vertices", "expected [" + std::to_string(n) + ", 3] float32");
+    const RawArray E = need(read, file, prefix + "vertex_embeddings", RawArray::F32);
+    if (E.dims != std::vector<int64_t>{n, m.embedding_dim})
+      throw InputError(file, prefix + "vertex_embeddings", "expected [" + std::to_string(n) + ", " + std::to_string(m.embedding_dim) + "]");
+    o.embeddings.assign(E.f32(), E.f32() + E.count());
+    const RawArray V = need(read, file, prefix + "vertices", RawArray::F32);
+    if (V.dims != std::vector<int64_t>{n, 3}) throw InputError(file, prefix + "vertices", "expected [" + std::to_string(n) + ", 3]");
     o.vertices.resize(n, 3);
     for (int64_t r = 0; r < n; ++r)
-      for (int c = 0; c < 3; ++c) o.vertices(r, c) = V.data_ptr<float>()[r * 3 + c];
-    const torch::Tensor F = entry(archive, cmap, prefix + "faces");
-    if (F.dim() != 2 || F.size(1) != 3 || F.scalar_type() != torch::kInt) throw InputError(cmap, prefix + "faces", "expected [F, 3] int32");
-    o.faces.resize(F.size(0), 3);
-    std::memcpy(o.faces.data(), F.data_ptr<int32_t>(), size_t(F.numel()) * sizeof(int32_t));
-    if (o.faces.size() > 0 && (o.faces.minCoeff() < 0 || o.faces.maxCoeff() >= n)) throw InputError(cmap, prefix + "faces", "vertex index out of range");
-    torch::Tensor S;
-    if (archive.try_read(prefix + "symmetry", S)) {
-      S = S.contiguous();
-      if (S.dim() != 1 || S.size(0) != n || S.scalar_type() != torch::kInt) throw InputError(cmap, prefix + "symmetry", "expected [N] int32");
-      o.symmetry.assign(S.data_ptr<int32_t>(), S.data_ptr<int32_t>() + n);
-      for (int32_t s : o.symmetry)
-        if (s < 0 || s >= n) throw InputError(cmap, prefix + "symmetry", "vertex index out of range");
+      for (int c = 0; c < 3; ++c) o.vertices(r, c) = V.f32()[r * 3 + c];
+    const RawArray F = need(read, file, prefix + "faces", RawArray::I32);
+    if (F.dims.size() != 2 || F.dims[1] != 3) throw InputError(file, prefix + "faces", "expected [F, 3]");
+    o.faces.resize(F.dims[0], 3);
+    std::memcpy(o.faces.data(), F.i32(), F.bytes.size());
+    if (o.faces.size() > 0 && (o.faces.minCoeff() < 0 || o.faces.maxCoeff() >= n)) throw InputError(file, prefix + "faces", "vertex index out of range");
+    RawArray S;
+    if (read(prefix + "symmetry", S)) {
+      S = need(read, file, prefix + "symmetry", RawArray::I32);
+      if (S.dims != std::vector<int64_t>{n}) throw InputError(file, prefix + "symmetry", "expected [N]");
+      o.symmetry.assign(S.i32(), S.i32() + n);
+      for (int32_t v : o.symmetry)
+        if (v < 0 || v >= n) throw InputError(file, prefix + "symmetry", "vertex index out of range");
     }
   }
   return m;
+}
+
+ModelFile readCmap(const fs::path& cmap) {
+  auto archive = openArchive(cmap);
+  const ArrayReader read = [&](const std::string& key, RawArray& out) {
+    torch::Tensor t;
+    try {
+      if (!archive.try_read(key, t)) return false;
+    } catch (const c10::Error&) {
+      throw InputError(cmap, key, "unreadable entry (truncated file?)");
+    }
+    t = t.contiguous();
+    if (t.scalar_type() != torch::kFloat && t.scalar_type() != torch::kInt && t.scalar_type() != torch::kUInt8)
+      throw InputError(cmap, key, "unexpected element type");
+    out.type = t.scalar_type() == torch::kFloat ? RawArray::F32 : t.scalar_type() == torch::kInt ? RawArray::I32 : RawArray::U8;
+    out.dims.assign(t.sizes().begin(), t.sizes().end());
+    out.bytes.assign(static_cast<const char*>(t.data_ptr()), size_t(t.numel()) * t.element_size());
+    return true;
+  };
+  return modelFromArrays(cmap, read);
+}
+
+constexpr const char* kOnnxPrefix = "canomap/";
+
+onnx::ModelProto readOnnxProto(const fs::path& path) {
+  onnx::ModelProto proto;
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw InputError(path, "", "cannot open");
+  if (!proto.ParseFromIstream(&in)) throw InputError(path, "", "not a readable ONNX file (truncated?)");
+  return proto;
+}
+
+ModelFile readOnnxModel(const fs::path& path) {
+  const onnx::ModelProto proto = readOnnxProto(path);
+  std::map<std::string, const onnx::TensorProto*> arrays;
+  for (const auto& t : proto.graph().initializer())
+    if (t.name().rfind(kOnnxPrefix, 0) == 0) arrays[t.name().substr(std::strlen(kOnnxPrefix))] = &t;
+  std::string config;
+  for (const auto& p : proto.metadata_props())
+    if (p.key() == "canomap_config") config = p.value();
+  if (config.empty()) throw InputError(path, "canomap_config", "missing: not an ONNX file made by canomap export");
+  const ArrayReader read = [&](const std::string& key, RawArray& out) {
+    if (key == "canomap_config") {
+      out.type = RawArray::U8, out.dims = {int64_t(config.size())}, out.bytes = config;
+      return true;
+    }
+    const auto it = arrays.find(key);
+    if (it == arrays.end()) return false;
+    const onnx::TensorProto& t = *it->second;
+    const int type = t.data_type();
+    if (type != onnx::TensorProto::FLOAT && type != onnx::TensorProto::INT32) throw InputError(path, key, "unexpected element type");
+    out.type = type == onnx::TensorProto::FLOAT ? RawArray::F32 : RawArray::I32;
+    out.dims.assign(t.dims().begin(), t.dims().end());
+    out.bytes = t.raw_data();
+    return true;
+  };
+  return modelFromArrays(path, read);
+}
+
+}  // namespace
+
+ModelFile readModelFile(const fs::path& path) {
+  if (!fs::exists(path)) throw InputError(path, "", "no such model file");
+  return path.extension() == ".onnx" ? readOnnxModel(path) : readCmap(path);
+}
+
+void addModelDataToOnnx(const fs::path& onnx_path, const ModelFile& m) {
+  onnx::ModelProto proto = readOnnxProto(onnx_path);
+  auto* meta = proto.add_metadata_props();
+  meta->set_key("canomap_config");
+  meta->set_value(m.config.dump());
+  auto add = [&](const std::string& key, int type, const std::vector<int64_t>& dims, const void* data, size_t bytes) {
+    auto* t = proto.mutable_graph()->add_initializer();
+    t->set_name(kOnnxPrefix + key);
+    t->set_data_type(type);
+    for (int64_t d : dims) t->add_dims(d);
+    t->set_raw_data(std::string(static_cast<const char*>(data), bytes));
+  };
+  for (size_t i = 0; i < m.objects.size(); ++i) {
+    const ModelObject& o = m.objects[i];
+    const std::string prefix = "object" + std::to_string(i) + "/";
+    const int64_t n = o.vertex_count;
+    add(prefix + "vertex_embeddings", onnx::TensorProto::FLOAT, {n, m.embedding_dim}, o.embeddings.data(), o.embeddings.size() * 4);
+    std::vector<float> v(static_cast<size_t>(n * 3));
+    for (int64_t r = 0; r < n; ++r)
+      for (int c = 0; c < 3; ++c) v[size_t(r * 3 + c)] = float(o.vertices(r, c));
+    add(prefix + "vertices", onnx::TensorProto::FLOAT, {n, 3}, v.data(), v.size() * 4);
+    add(prefix + "faces", onnx::TensorProto::INT32, {int64_t(o.faces.rows()), 3}, o.faces.data(), size_t(o.faces.size()) * 4);
+    if (!o.symmetry.empty()) add(prefix + "symmetry", onnx::TensorProto::INT32, {n}, o.symmetry.data(), o.symmetry.size() * 4);
+  }
+  std::ofstream out(onnx_path, std::ios::binary | std::ios::trunc);
+  if (!out || !proto.SerializeToOstream(&out)) throw Error("cannot write " + onnx_path.string());
 }
 
 struct TorchNetwork::Impl {

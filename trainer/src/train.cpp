@@ -21,6 +21,7 @@
 #include "canomap/core/json_fields.hpp"
 #include "canomap/core/progress.hpp"
 #include "canomap/core/threads.hpp"
+#include "canomap/trainer/model_file.hpp"
 #include "dataset.hpp"
 #include "model.hpp"
 #include "plot.hpp"
@@ -701,6 +702,8 @@ void exportModel(const ExportOptions& e) {
     const auto input = config.at("input");
     const fs::path tmp_onnx = temporaryPathFor(e.onnx);
     writeOnnx(net, input[0].get<int>(), input[1].get<int>(), tmp_onnx.string());
+    // The same config and arrays as the .cmap: the ONNX file alone serves for inference.
+    addModelDataToOnnx(tmp_onnx, readModelFile(e.output));
     fs::rename(tmp_onnx, e.onnx);
   }
 }

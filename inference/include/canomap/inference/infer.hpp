@@ -25,6 +25,7 @@ struct PoseOptions {
   bool use_depth = true;     // false: PnP from the pixels alone (also when a frame has no depth)
   double pnp_reprojection_px = 6.0;
   int pixel_step = 0;        // sample every n-th image pixel (0: one per network input pixel)
+  int max_correspondences = 4000;  // a larger instance is sampled on a coarser grid (0: no limit)
   double centre_threshold = 0.3;  // instance centre heatmap peaks above this probability
   int min_pixels = 40;       // smaller instances are dropped
   int part_min_correspondences = 12;  // a part with fewer matched pixels is reported not visible

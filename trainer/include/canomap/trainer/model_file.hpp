@@ -38,9 +38,15 @@ struct ModelFile {
   int outputChannels() const { return (objectCount() + 1) + embedding_dim + objectCount() + 2; }
 };
 
-// Reads and checks a model file; InputError naming the file (and the entry) when it is not one,
-// is truncated, or its arrays disagree in shape.
-ModelFile readModelFile(const std::filesystem::path& cmap);
+// Reads and checks a model file: the .cmap, or the ONNX file `export --onnx` writes, which
+// carries the same config and per-object arrays (as initializers named canomap/objectI/..., and
+// the config in the metadata entry canomap_config), so that it alone serves for inference.
+// InputError naming the file (and the entry) when it is not one, is truncated, or its arrays
+// disagree in shape.
+ModelFile readModelFile(const std::filesystem::path& path);
+
+// Adds the model file's config and per-object arrays to an ONNX graph file (export --onnx).
+void addModelDataToOnnx(const std::filesystem::path& onnx, const ModelFile& model);
 
 // The network of a model file on libtorch (CPU; a CUDA device when libtorch has one).
 class TorchNetwork {
