@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # The whole pipeline on the bundled default object, at small scale: the stages that exist so far
-# (prepare, generate, annotate, train, export).
+# (prepare, generate, annotate, train, export, infer, eval).
 set -euo pipefail
 BUILD=${1:-build}
 cd "$(dirname "$0")/.."
@@ -27,5 +27,14 @@ echo
 echo "== canomap export $OUT/run -o $OUT/duck.cmap --onnx $OUT/duck.onnx"
 "$BUILD/cli/canomap" export "$OUT/run" -o "$OUT/duck.cmap" --onnx "$OUT/duck.onnx"
 echo
+echo "== canomap infer $OUT/duck.cmap $OUT/data/train_pbr -o $OUT/infer --viz $OUT/infer/viz (RGB-D: poses of every instance)"
+rm -rf "$OUT/infer"
+"$BUILD/cli/canomap" infer "$OUT/duck.cmap" "$OUT/data/train_pbr" -o "$OUT/infer" --viz "$OUT/infer/viz"
+echo
+echo "== canomap eval $OUT/duck.cmap $OUT/data -o $OUT/eval (scored on its own training frames: a smoke test, not a measurement)"
+rm -rf "$OUT/eval"
+"$BUILD/cli/canomap" eval "$OUT/duck.cmap" "$OUT/data" -o "$OUT/eval" --default-only
+echo
 echo "images: $OUT/data/train_pbr/000000/rgb/, masks: mask_visib/, canonical vertices: canomap/vertex/"
 echo "training: $OUT/run/curves.png, $OUT/run/val_canonical_map.png; model: $OUT/duck.cmap, $OUT/duck.onnx"
+echo "inference: $OUT/infer/*.json, $OUT/infer/results.csv (BOP19), $OUT/infer/viz/*.png; evaluation: $OUT/eval/report.md"
