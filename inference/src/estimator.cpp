@@ -120,6 +120,54 @@ std::vector<std::vector<Part>> readParts(const fs::path& file, const ModelFile& 
   return parts;
 }
 
+std::vector<InstanceResult> decodeInstances(const OutputMaps& maps, int width, int height, const PoseOptions& o) {
+  std::vector<InstanceResult> out;
+  const InputTransform& transform = maps.transform();
+  // Per-pixel class (segmentation logits read at every image pixel) and instance assignment.
+  const int C = maps.objects();
+  std::vector<int8_t> cls(size_t(width) * height, 0);
+  std::vector<float> logits(size_t(C) + 1);
+  for (int v = 0; v < height; ++v)
+    for (int u = 0; u < width; ++u) {
+      maps.sample(u, v, 0, C + 1, logits.data());
+      cls[size_t(v) * width + u] = int8_t(std::max_element(logits.begin(), logits.end()) - logits.begin());
+    }
+  const int step = o.pixel_step > 0 ? o.pixel_step : std::max(1, int(std::lround(1.0 / transform.scale)));
+
+  for (int obj = 0; obj < C; ++obj) {
+    const std::vector<Peak> peaks = centrePeaks(maps, obj, o.centre_threshold);
+    const size_t instances = std::max<size_t>(1, peaks.size());
+    std::vector<InstanceResult> found(instances);
+    for (int v = 0; v < height; ++v)
+      for (int u = 0; u < width; ++u) {
+        if (cls[size_t(v) * width + u] != obj + 1) continue;
+        size_t best = 0;
+        double best_d = 1e300;
+        for (size_t k = 0; k < peaks.size(); ++k) {
+          const double du = (u - peaks[k].u) / peaks[k].w, dv = (v - peaks[k].v) / peaks[k].h, d = du * du + dv * dv;
+          if (d < best_d) best_d = d, best = k;
+        }
+        InstanceResult& inst = found[best];
+        if (inst.mask.empty()) inst.mask.assign(size_t(width) * height, 0);
+        inst.mask[size_t(v) * width + u] = 1;
+        ++inst.mask_pixels;
+        if (u % step == 0 && v % step == 0) inst.pixels.emplace_back(u, v);
+      }
+    for (InstanceResult& inst : found) {
+      if (inst.mask_pixels < o.min_pixels || inst.pixels.size() < 3) continue;
+      // Large instances: a coarser grid, so that matching and pose stay within their budget.
+      if (o.max_correspondences > 0 && int64_t(inst.pixels.size()) > o.max_correspondences) {
+        const int coarse = step * int(std::ceil(std::sqrt(double(inst.pixels.size()) / double(o.max_correspondences))));
+        std::erase_if(inst.pixels, [&](const Eigen::Vector2i& p) { return p.x() % coarse != 0 || p.y() % coarse != 0; });
+      }
+      inst.object = obj;
+      out.push_back(std::move(inst));
+    }
+  }
+
+  return out;
+}
+
 Estimator::Estimator(const fs::path& cmap, const fs::path& onnx, const fs::path& parts_file) : model_(readModelFile(cmap)) {
   // An ONNX model file carries the network too: OpenCV DNN runs it, libtorch is not used.
   const fs::path graph = !onnx.empty() ? onnx : cmap.extension() == ".onnx" ? cmap : fs::path();
@@ -159,52 +207,11 @@ FrameResult Estimator::solve(const Frame& frame, const OutputMaps& maps, const P
   if (!frame.depth_m.pixels.empty() && (frame.depth_m.width != width || frame.depth_m.height != height))
     throw Error("the depth image is " + std::to_string(frame.depth_m.width) + "x" + std::to_string(frame.depth_m.height) + ", the colour image " +
                 std::to_string(width) + "x" + std::to_string(height));
-  const InputTransform& transform = maps.transform();
   auto t0 = std::chrono::steady_clock::now();
 
-  // Per-pixel class (segmentation logits read at every image pixel) and instance assignment.
-  const int C = model_.objectCount(), D = model_.embedding_dim;
-  std::vector<int8_t> cls(size_t(width) * height, 0);
-  std::vector<float> logits(size_t(C) + 1);
-  for (int v = 0; v < height; ++v)
-    for (int u = 0; u < width; ++u) {
-      maps.sample(u, v, 0, C + 1, logits.data());
-      cls[size_t(v) * width + u] = int8_t(std::max_element(logits.begin(), logits.end()) - logits.begin());
-    }
-  const int step = o.pixel_step > 0 ? o.pixel_step : std::max(1, int(std::lround(1.0 / transform.scale)));
-
-  for (int obj = 0; obj < C; ++obj) {
-    const std::vector<Peak> peaks = centrePeaks(maps, obj, o.centre_threshold);
-    const size_t instances = std::max<size_t>(1, peaks.size());
-    std::vector<InstanceResult> found(instances);
-    for (int v = 0; v < height; ++v)
-      for (int u = 0; u < width; ++u) {
-        if (cls[size_t(v) * width + u] != obj + 1) continue;
-        size_t best = 0;
-        double best_d = 1e300;
-        for (size_t k = 0; k < peaks.size(); ++k) {
-          const double du = (u - peaks[k].u) / peaks[k].w, dv = (v - peaks[k].v) / peaks[k].h, d = du * du + dv * dv;
-          if (d < best_d) best_d = d, best = k;
-        }
-        InstanceResult& inst = found[best];
-        if (inst.mask.empty()) inst.mask.assign(size_t(width) * height, 0);
-        inst.mask[size_t(v) * width + u] = 1;
-        ++inst.mask_pixels;
-        if (u % step == 0 && v % step == 0) inst.pixels.emplace_back(u, v);
-      }
-    for (InstanceResult& inst : found) {
-      if (inst.mask_pixels < o.min_pixels || inst.pixels.size() < 3) continue;
-      // Large instances: a coarser grid, so that matching and pose stay within their budget.
-      if (o.max_correspondences > 0 && int64_t(inst.pixels.size()) > o.max_correspondences) {
-        const int coarse = step * int(std::ceil(std::sqrt(double(inst.pixels.size()) / double(o.max_correspondences))));
-        std::erase_if(inst.pixels, [&](const Eigen::Vector2i& p) { return p.x() % coarse != 0 || p.y() % coarse != 0; });
-      }
-      inst.object = obj;
-      result.instances.push_back(std::move(inst));
-    }
-  }
-
+  result.instances = decodeInstances(maps, width, height, o);
   result.decode_ms = msSince(t0);
+  const int D = model_.embedding_dim;
 
   for (InstanceResult& inst : result.instances) {
     const ModelObject& object = model_.objects[size_t(inst.object)];

@@ -65,6 +65,10 @@ struct FrameResult {
   double network_ms = 0, decode_ms = 0, matching_ms = 0, pose_ms = 0;  // decode: masks and instances from the maps
 };
 
+// Masks and instances of a frame (width x height) from the network's maps: the class of every
+// pixel, instances of an object at its centre heatmap's peaks, the sampled pixels of each.
+std::vector<InstanceResult> decodeInstances(const OutputMaps& maps, int width, int height, const PoseOptions& options);
+
 class Estimator {
  public:
   // `onnx` empty: the network runs on libtorch from the model file.

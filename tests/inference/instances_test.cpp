@@ -1,0 +1,91 @@
+// Instance decoding from the network's maps: two objects' worth of foreground split at their
+// centre heatmap peaks, a spurious weaker peak merged, small blobs dropped.
+#include <gtest/gtest.h>
+
+#include "estimator.hpp"
+
+using namespace canomap;
+using namespace canomap::inference;
+
+namespace {
+
+// A one-object model of input 64x48 (maps 16x12) with D = 2: channels 0-1 segmentation, 2-3
+// embedding, 4 centre, 5-6 size.
+ModelFile tinyModel() {
+  ModelFile m;
+  m.input_width = 64, m.input_height = 48, m.embedding_dim = 2;
+  m.objects.resize(1);
+  m.objects[0].name = "thing";
+  return m;
+}
+
+struct Maps {
+  int w = 16, h = 12;
+  std::vector<float> v = std::vector<float>(size_t(7 * 16 * 12), 0.f);
+  float& at(int c, int j, int i) { return v[(size_t(c) * h + j) * w + i]; }
+  Maps() {
+    for (int j = 0; j < h; ++j)
+      for (int i = 0; i < w; ++i) at(4, j, i) = -6.f;  // no centre anywhere
+  }
+  void blob(int i0, int i1, int j0, int j1, float peak_logit) {
+    for (int j = j0; j <= j1; ++j)
+      for (int i = i0; i <= i1; ++i) at(1, j, i) = 5.f;  // foreground
+    const int ci = (i0 + i1) / 2, cj = (j0 + j1) / 2;
+    at(4, cj, ci) = peak_logit;
+    at(5, cj, ci) = float(i1 - i0 + 1) / w;
+    at(6, cj, ci) = float(j1 - j0 + 1) / h;
+  }
+};
+
+}  // namespace
+
+TEST(Instances, TwoPeaksSplitTheForeground) {
+  const ModelFile model = tinyModel();
+  Maps m;
+  m.blob(1, 5, 2, 9, 3.f);
+  m.blob(9, 14, 2, 9, 2.f);
+  const OutputMaps maps(m.v, model, InputTransform{});
+  PoseOptions o;
+  o.min_pixels = 10;
+  const auto inst = decodeInstances(maps, 64, 48, o);
+  ASSERT_EQ(inst.size(), 2u);
+  // Each instance's pixels lie on its own side of the gap between the blobs (map x 6..8 = image x 24..35).
+  for (const auto& in : inst) {
+    int left = 0, right = 0;
+    for (int v = 0; v < 48; ++v)
+      for (int u = 0; u < 64; ++u)
+        if (in.mask[size_t(v) * 64 + u]) (u < 30 ? left : right)++;
+    EXPECT_TRUE(left == 0 || right == 0) << left << " " << right;
+    EXPECT_GT(in.mask_pixels, 300);
+  }
+  EXPECT_NE(inst[0].mask[size_t(20) * 64 + 12], inst[1].mask[size_t(20) * 64 + 12]);
+}
+
+TEST(Instances, AWeakerPeakInsideAStrongerOnesBoxIsMerged) {
+  const ModelFile model = tinyModel();
+  Maps m;
+  m.blob(2, 13, 1, 10, 3.f);
+  m.at(4, 6, 8) = 0.5f;  // a second, weaker local maximum inside the same object's box
+  m.at(5, 6, 8) = 0.2f, m.at(6, 6, 8) = 0.3f;
+  const OutputMaps maps(m.v, model, InputTransform{});
+  PoseOptions o;
+  const auto inst = decodeInstances(maps, 64, 48, o);
+  ASSERT_EQ(inst.size(), 1u);
+  // The blob of 12 x 10 cells (4 px each): bilinear logits put the border half a cell (2 px) out.
+  EXPECT_NEAR(inst[0].mask_pixels, (12 * 4 + 4) * (10 * 4 + 4), 60);
+}
+
+TEST(Instances, SmallBlobsAreDroppedAndNoPeakMeansOneInstance) {
+  const ModelFile model = tinyModel();
+  Maps m;
+  for (int j = 2; j <= 9; ++j)
+    for (int i = 2; i <= 12; ++i) m.at(1, j, i) = 5.f;  // foreground, but no centre peak
+  m.at(1, 0, 15) = 5.f;                                  // one stray cell
+  const OutputMaps maps(m.v, model, InputTransform{});
+  PoseOptions o;
+  o.min_pixels = 40;
+  auto inst = decodeInstances(maps, 64, 48, o);
+  ASSERT_EQ(inst.size(), 1u);  // all foreground as one instance (the stray cell joins it: no peaks to split by)
+  o.min_pixels = 100000;
+  EXPECT_TRUE(decodeInstances(maps, 64, 48, o).empty());
+}
