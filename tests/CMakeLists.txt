@@ -40,7 +40,7 @@ function(canomap_accuracy_test name)
 endfunction()
 
 include(GoogleTest)
-canomap_unit_test(core_tests core/npy_test.cpp core/mesh_io_test.cpp)
+canomap_unit_test(core_tests core/npy_test.cpp core/mesh_io_test.cpp core/files_test.cpp)
 canomap_unit_test(annotator_unit_tests annotator/mesh_cleanup_test.cpp annotator/laplacian_test.cpp annotator/symmetry_test.cpp annotator/raycast_test.cpp)
 canomap_accuracy_test(annotator_accuracy_tests annotator/sphere_test.cpp annotator/armadillo_test.cpp)
 

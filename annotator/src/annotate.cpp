@@ -340,7 +340,7 @@ FrameSummary annotateFrame(const fs::path& scene_dir, const FrameSpec& spec, con
                  {"gt_info", gt_info},
                  {"coco_image", {{"id", spec.im_id}, {"width", W}, {"height", H}, {"file_name", "rgb/" + stem + rgb_ext}}},
                  {"coco_annotations", coco_annotations}};
-  writeFileAtomic(scene_dir / "canomap" / "annotations" / (stem + ".json"), record.dump() + "\n");
+  writeFileAtomic(scene_dir / "canomap" / "annotations" / (stem + ".json"), record.dump() + "\n", /*durable=*/true);  // the frame's completion marker
   summary.total_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return summary;
 }

@@ -1,7 +1,12 @@
 #include "canomap/core/files.hpp"
 
+#include <fcntl.h>
 #include <openssl/evp.h>
 #include <unistd.h>
+
+#include <cerrno>
+#include <chrono>
+#include <cstring>
 
 #include <fstream>
 #include <random>
@@ -14,21 +19,42 @@ namespace canomap {
 namespace fs = std::filesystem;
 
 fs::path temporaryPathFor(const fs::path& path) {
-  return path.parent_path() / (".tmp-" + std::to_string(::getpid()) + "-" + path.filename().string());
+  // Unique across processes and hosts writing one shared folder (shards of `generate` on a
+  // cluster's NFS or Lustre): host name, PID and a random part; PIDs alone repeat across hosts.
+  static const std::string host = [] {
+    char name[256] = {0};
+    if (::gethostname(name, sizeof name - 1) != 0 || !name[0]) return std::string("host");
+    std::string h(name);
+    for (char& c : h)
+      if (c == '/' || c == ' ') c = '_';
+    return h.substr(0, 64);
+  }();
+  thread_local std::mt19937_64 rng(std::random_device{}() ^ (uint64_t(::getpid()) << 32) ^
+                                   uint64_t(std::chrono::steady_clock::now().time_since_epoch().count()));
+  char random_part[17];
+  std::snprintf(random_part, sizeof random_part, "%016llx", static_cast<unsigned long long>(rng()));
+  return path.parent_path() / (".tmp-" + host + "-" + std::to_string(::getpid()) + "-" + random_part + "-" + path.filename().string());
 }
 
-void writeFileAtomic(const fs::path& path, const std::string& contents) {
+void writeFileAtomic(const fs::path& path, const std::string& contents, bool durable) {
   const fs::path tmp = temporaryPathFor(path);
-  {
-    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
-    if (!out) throw Error("cannot write " + tmp.string());
-    out.write(contents.data(), static_cast<std::streamsize>(contents.size()));
-    out.flush();
-    if (!out) {
-      std::error_code ec;
-      fs::remove(tmp, ec);
-      throw Error("write failed (disk full?): " + path.string());
-    }
+  const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+  if (fd < 0) throw Error("cannot write " + tmp.string() + ": " + std::strerror(errno));
+  size_t done = 0;
+  while (done < contents.size()) {
+    const ssize_t n = ::write(fd, contents.data() + done, contents.size() - done);
+    if (n < 0 && errno == EINTR) continue;
+    if (n <= 0) break;
+    done += size_t(n);
+  }
+  // A file that marks completion must be on disk before its name says so.
+  const bool ok = done == contents.size() && (!durable || ::fsync(fd) == 0);
+  const int saved = errno;
+  ::close(fd);
+  if (!ok) {
+    std::error_code ec;
+    fs::remove(tmp, ec);
+    throw Error("write failed (disk full?): " + path.string() + ": " + std::strerror(saved));
   }
   fs::rename(tmp, path);
 }

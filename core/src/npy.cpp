@@ -175,10 +175,19 @@ MappedNpy MappedNpy::create(const fs::path& path, DType dtype, const std::vector
   const size_t total = header.size() + static_cast<size_t>(info.elementCount()) * dtypeSize(dtype);
   const int fd = ::open(path.c_str(), O_RDWR | O_CREAT | O_TRUNC, 0644);
   if (fd < 0) throw Error("cannot create " + path.string() + ": " + std::strerror(errno));
-  if (::ftruncate(fd, static_cast<off_t>(total)) != 0 ||
-      ::pwrite(fd, header.data(), header.size(), 0) != static_cast<ssize_t>(header.size())) {
+  // Reserve the blocks now: a sparse file (ftruncate) on a full disk fails only when a page of
+  // the mapping is first written, as SIGBUS minutes later.
+  const int reserved = ::posix_fallocate(fd, 0, static_cast<off_t>(total));
+  if (reserved != 0) {
     ::close(fd);
-    throw Error("cannot size " + path.string() + " (disk full?)");
+    std::error_code ec;
+    std::filesystem::remove(path, ec);
+    throw Error("cannot reserve " + std::to_string(total) + " bytes for " + path.string() + ": " + std::strerror(reserved) +
+                (reserved == ENOSPC ? " (not enough disk space)" : ""));
+  }
+  if (::pwrite(fd, header.data(), header.size(), 0) != static_cast<ssize_t>(header.size())) {
+    ::close(fd);
+    throw Error("cannot write the header of " + path.string() + " (disk full?)");
   }
   ::close(fd);
   MappedNpy m = open(path, true);

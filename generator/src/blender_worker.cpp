@@ -26,7 +26,9 @@ namespace {
 // always makes fresh (inheritable) descriptors.
 void highPipe(int fds[2]) {
   int raw[2];
-  if (::pipe(raw) != 0) throw Error(std::string("pipe: ") + std::strerror(errno));
+  // Close-on-exec from the start (pipe2): another thread's posix_spawn between a pipe() and an
+  // fcntl() would inherit the ends.
+  if (::pipe2(raw, O_CLOEXEC) != 0) throw Error(std::string("pipe2: ") + std::strerror(errno));
   for (int i = 0; i < 2; ++i) {
     fds[i] = ::fcntl(raw[i], F_DUPFD_CLOEXEC, 10);
     ::close(raw[i]);

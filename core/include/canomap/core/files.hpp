@@ -8,9 +8,11 @@ namespace canomap {
 
 // Writes `contents` to `path` through a temporary file in the same folder and a rename,
 // so that a crash never leaves a half-written file that looks whole.
-void writeFileAtomic(const std::filesystem::path& path, const std::string& contents);
+// `durable`: fsync before the rename, for files whose presence marks work as complete.
+void writeFileAtomic(const std::filesystem::path& path, const std::string& contents, bool durable = false);
 
-// The path writes go to before they are renamed into place.
+// The path writes go to before they are renamed into place: unique across processes and hosts
+// (host name, PID, a random part), so that shards on several machines can share a folder.
 std::filesystem::path temporaryPathFor(const std::filesystem::path& path);
 
 // Reads a whole file; throws InputError naming it when it cannot be read.
