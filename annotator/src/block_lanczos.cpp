@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "canomap/core/error.hpp"
+#include "canomap/core/progress.hpp"
 #include "canomap/core/threads.hpp"
 
 extern "C" void dgemm_(const char* transa, const char* transb, const int* m, const int* n, const int* k, const double* alpha,
@@ -194,6 +195,7 @@ BlockKrylovResult lowestEigenpairs(const Eigen::SparseMatrix<double>& L, const E
 
   for (result.restarts = 0; result.restarts <= options.max_restarts; ++result.restarts) {
     while (nv <= m_max) {  // expand block c = nv - b: V gets block nv
+      throwIfInterrupted();  // SIGINT/SIGTERM: stop within one block (tens of ms), not at the end
       const Eigen::Index c = nv - b;
       Matrix w = solver.solve(mass.asDiagonal() * v.middleCols(c, b));
       Matrix h;

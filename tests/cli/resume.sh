@@ -38,3 +38,25 @@ for f in geodesics.npy lbo_basis.npy canonical.ply render_to_canonical.npy symme
 done
 "$CANOMAP" info "$DIR/interrupted" --verify > /dev/null || fail "resumed bundle does not verify"
 echo "resumed bundle is identical to a fresh run"
+
+# One SIGTERM (as timeout, Slurm and Kubernetes send it) in the middle of the eigensolve stops
+# prepare within seconds, with exit status 130 and no bundle (the full-size armadillo: K = 256
+# on 25K vertices takes seconds; the Laplacian line is printed just before it starts).
+"$CANOMAP" prepare "$SCAN" -o "$DIR/termed" -j 1 2> "$DIR/term.log" &
+pid=$!
+for _ in $(seq 1 600); do
+  grep -q "Laplacian:" "$DIR/term.log" 2>/dev/null && break
+  sleep 0.05
+done
+grep -q "Laplacian-Beltrami" "$DIR/term.log" && fail "the eigensolve ended before the signal: nothing was tested"
+sleep 0.5
+start=$(date +%s%N)
+kill -TERM $pid
+wait $pid
+rc=$?
+took_ms=$(( ($(date +%s%N) - start) / 1000000 ))
+[ $rc -eq 130 ] || fail "SIGTERM mid-eigensolve: exit $rc, not 130: $(tail -3 "$DIR/term.log")"
+grep -q "Laplacian-Beltrami" "$DIR/term.log" && fail "the eigensolve ran to its end after SIGTERM"
+[ ! -e "$DIR/termed" ] || fail "a terminated run left a bundle"
+[ "$took_ms" -lt 5000 ] || fail "SIGTERM took $took_ms ms to stop prepare"
+echo "SIGTERM mid-eigensolve stopped prepare in $took_ms ms"

@@ -104,7 +104,7 @@ ModelFile modelFromArrays(const fs::path& file, const ArrayReader& read) {
     const RawArray F = need(read, file, prefix + "faces", RawArray::I32);
     if (F.dims.size() != 2 || F.dims[1] != 3) throw InputError(file, prefix + "faces", "expected [F, 3]");
     o.faces.resize(F.dims[0], 3);
-    std::memcpy(o.faces.data(), F.i32(), F.bytes.size());
+    if (!F.bytes.empty()) std::memcpy(o.faces.data(), F.i32(), F.bytes.size());
     if (o.faces.size() > 0 && (o.faces.minCoeff() < 0 || o.faces.maxCoeff() >= n)) throw InputError(file, prefix + "faces", "vertex index out of range");
     RawArray S;
     if (read(prefix + "symmetry", S)) {
