@@ -175,6 +175,7 @@ Estimator::Estimator(const fs::path& cmap, const fs::path& onnx, const fs::path&
   parts_ = readParts(parts_file, model_);
   for (const ModelObject& o : model_.objects) {
     normals_.push_back(vertexNormals(o.vertices, o.faces));
+    trees_.push_back(std::make_unique<PointKdTree>(o.vertices));
     const Eigen::Vector3d lo = o.vertices.colwise().minCoeff(), hi = o.vertices.colwise().maxCoeff();
     std::vector<cv::Vec3b> c(size_t(o.vertex_count));
     for (int64_t i = 0; i < o.vertex_count; ++i)
@@ -319,8 +320,12 @@ FrameResult Estimator::solve(const Frame& frame, const OutputMaps& maps, const P
           inst.rms_m = best.rms_m;
           if (o.icp) {
             // Every depth pixel of the instance's mask, on the sampling grid, against the mesh.
+            // At most kIcpPoints of them, evenly spread: more add time, not accuracy.
+            constexpr size_t kIcpPoints = 1500;
             std::vector<Eigen::Vector3d> cloud;
-            for (const Eigen::Vector2i& px : inst.pixels) {
+            const size_t stride = std::max<size_t>(1, inst.pixels.size() / kIcpPoints);
+            for (size_t i = 0; i < inst.pixels.size(); i += stride) {
+              const Eigen::Vector2i px = inst.pixels[i];
               const double z = frame.depth_m.at(px.x(), px.y());
               if (z > 0 && std::isfinite(z)) cloud.push_back(z * frame.camera.rayDirection(px.x(), px.y()));
             }
@@ -328,7 +333,7 @@ FrameResult Estimator::solve(const Frame& frame, const OutputMaps& maps, const P
             io.max_distance_m = 2 * threshold;
             int pairs = 0;
             double rms = 0;
-            const Pose refined = refineIcp(object.vertices, normals_[size_t(inst.object)], toPoints(cloud), inst.T_cam_obj, io, &rms, &pairs);
+            const Pose refined = refineIcp(object.vertices, normals_[size_t(inst.object)], *trees_[size_t(inst.object)], toPoints(cloud), inst.T_cam_obj, io, &rms, &pairs);
             // Keep the refinement only when it did not wander off (it must keep most of its pairs).
             if (pairs >= int(0.5 * double(cloud.size())) && (refined.translation() - inst.T_cam_obj.translation()).norm() < 2 * threshold) {
               inst.T_cam_obj = refined;

@@ -12,6 +12,7 @@
 
 #include "canomap/core/camera.hpp"
 #include "canomap/core/image.hpp"
+#include "canomap/core/kdtree.hpp"
 #include "canomap/inference/infer.hpp"
 #include "network.hpp"
 
@@ -91,6 +92,7 @@ class Estimator {
   std::unique_ptr<Network> network_;
   std::vector<std::vector<Part>> parts_;
   std::vector<Vertices> normals_;
+  std::vector<std::unique_ptr<PointKdTree>> trees_;  // over each object's canonical vertices (ICP)
   std::vector<std::vector<cv::Vec3b>> colours_;
 };
 

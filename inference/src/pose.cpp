@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cmath>
 #include <opencv2/calib3d.hpp>
+#include <tbb/parallel_for.h>
 #include <random>
 
 #include "canomap/core/kdtree.hpp"
@@ -131,9 +132,8 @@ RansacResult ransacRigidOrMirror(const Points& model, const Points& mirrored_mod
   return best;
 }
 
-Pose refineIcp(const Vertices& mesh_vertices, const Vertices& mesh_normals, const Points& observed, const Pose& T0, const IcpOptions& o, double* rms_m,
-               int* pairs_out) {
-  const PointKdTree tree(mesh_vertices);
+Pose refineIcp(const Vertices& mesh_vertices, const Vertices& mesh_normals, const PointKdTree& tree, const Points& observed, const Pose& T0,
+               const IcpOptions& o, double* rms_m, int* pairs_out) {
   Pose T = T0;
   double rms = 0;
   int pairs = 0;
@@ -141,27 +141,42 @@ Pose refineIcp(const Vertices& mesh_vertices, const Vertices& mesh_normals, cons
   for (int it = 0; it < o.iterations; ++it) {
     // Pairs in the object frame: observed point q (moved back by T^-1) and its nearest vertex.
     const Pose Tinv = T.inverse();
+    // The nearest-vertex queries in blocks on all cores; the blocks' sums added in block order
+    // (the same result on any core count).
+    constexpr Eigen::Index kBlock = 256;
+    const Eigen::Index blocks = (observed.cols() + kBlock - 1) / kBlock;
+    struct Sums {
+      Eigen::Matrix<double, 6, 6> A = Eigen::Matrix<double, 6, 6>::Zero();
+      Eigen::Matrix<double, 6, 1> b = Eigen::Matrix<double, 6, 1>::Zero();
+      double sum2 = 0;
+      int pairs = 0;
+    };
+    std::vector<Sums> partial(static_cast<size_t>(blocks));
+    tbb::parallel_for(Eigen::Index(0), blocks, [&](Eigen::Index k) {
+      Sums& p = partial[size_t(k)];
+      for (Eigen::Index i = k * kBlock; i < std::min(observed.cols(), (k + 1) * kBlock); ++i) {
+        const Eigen::Vector3d q = Tinv * Eigen::Vector3d(observed.col(i));
+        double d2 = 0;
+        const int v = tree.nearest(q, &d2);
+        if (d2 > max2) continue;
+        const Eigen::Vector3d m = mesh_vertices.row(v).transpose(), nrm = mesh_normals.row(v).transpose();
+        // Minimise ((R_d q + t_d - m) . n)^2 over a small motion (omega, t_d) of the observation
+        // in the object frame: r = (q - m).n + omega.(q x n) + t_d.n
+        const double r = (q - m).dot(nrm);
+        Eigen::Matrix<double, 6, 1> J;
+        J.head<3>() = q.cross(nrm);
+        J.tail<3>() = nrm;
+        p.A += J * J.transpose();
+        p.b -= J * r;
+        p.sum2 += r * r;
+        ++p.pairs;
+      }
+    });
     Eigen::Matrix<double, 6, 6> A = Eigen::Matrix<double, 6, 6>::Zero();
     Eigen::Matrix<double, 6, 1> b = Eigen::Matrix<double, 6, 1>::Zero();
     double sum2 = 0;
     pairs = 0;
-    for (Eigen::Index i = 0; i < observed.cols(); ++i) {
-      const Eigen::Vector3d q = Tinv * Eigen::Vector3d(observed.col(i));
-      double d2 = 0;
-      const int v = tree.nearest(q, &d2);
-      if (d2 > max2) continue;
-      const Eigen::Vector3d p = mesh_vertices.row(v).transpose(), nrm = mesh_normals.row(v).transpose();
-      // Minimise ((R_d q + t_d - p) . n)^2 over a small motion (omega, t_d) of the observation
-      // in the object frame: r = (q - p).n + omega.(q x n) + t_d.n
-      const double r = (q - p).dot(nrm);
-      Eigen::Matrix<double, 6, 1> J;
-      J.head<3>() = q.cross(nrm);
-      J.tail<3>() = nrm;
-      A += J * J.transpose();
-      b -= J * r;
-      sum2 += r * r;
-      ++pairs;
-    }
+    for (const Sums& p : partial) A += p.A, b += p.b, sum2 += p.sum2, pairs += p.pairs;
     if (pairs < 6) break;
     rms = std::sqrt(sum2 / pairs);
     const Eigen::Matrix<double, 6, 1> x = A.ldlt().solve(b);

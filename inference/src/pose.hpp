@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "canomap/core/camera.hpp"
+#include "canomap/core/kdtree.hpp"
 #include "canomap/core/mesh.hpp"
 
 namespace canomap::inference {
@@ -54,11 +55,11 @@ struct IcpOptions {
   double max_distance_m = 0.02;  // pairs further apart are left out (trimmed)
 };
 
-// Point-to-plane ICP of the mesh (object frame, with vertex normals) at pose T towards the
-// observed camera-frame points: each observed point is paired with its nearest mesh vertex.
-// Returns the refined pose and, in *rms_m, the point-to-plane RMS of the final pairs.
-Pose refineIcp(const Vertices& mesh_vertices, const Vertices& mesh_normals, const Points& observed, const Pose& T, const IcpOptions& options,
-               double* rms_m = nullptr, int* pairs = nullptr);
+// Point-to-plane ICP of the mesh (object frame, with vertex normals; `tree` over its vertices) at
+// pose T towards the observed camera-frame points: each observed point is paired with its nearest
+// mesh vertex. Returns the refined pose and, in *rms_m, the point-to-plane RMS of the final pairs.
+Pose refineIcp(const Vertices& mesh_vertices, const Vertices& mesh_normals, const PointKdTree& tree, const Points& observed, const Pose& T,
+               const IcpOptions& options, double* rms_m = nullptr, int* pairs = nullptr);
 
 struct PnpResult {
   bool ok = false;

@@ -178,7 +178,8 @@ TEST(Pose, IcpConvergesOnTheArmadillo) {
   o.iterations = 40;
   o.max_distance_m = 0.03;
   double rms = 1;
-  const Pose fit = refineIcp(mesh.vertices, normals, X, start, o, &rms);
+  const PointKdTree tree(mesh.vertices);
+  const Pose fit = refineIcp(mesh.vertices, normals, tree, X, start, o, &rms);
   EXPECT_LT(angleDeg(fit, T), 0.1);
   EXPECT_LT((fit.translation() - T.translation()).norm(), 0.0005);
   EXPECT_LT(rms, 1e-4);
