@@ -274,6 +274,7 @@ FrameResult Estimator::solve(const Frame& frame, const OutputMaps& maps, const P
       kept_candidates.push_back(std::move(kept));
     }
     inst.correspondences = int(model_pts.size());
+    inst.rgb_only = !have_depth;
     const double threshold = o.inlier_fraction * object.diameter_m;
     std::vector<int> inliers;
     bool use_mirror = false;

@@ -55,7 +55,11 @@ for _ in $(seq 600); do
 done
 first=$(ls killed/train_pbr/000000/canomap/annotations | head -1)
 stamp=$(stat -c %Y.%s killed/train_pbr/000000/canomap/annotations/"$first")
-pkill -KILL -f "worker.py.*--in-fd" || true
+# Only this run's worker: a child of the generate we started (other tests' workers run beside it
+# under ctest -j, and a name pattern would kill theirs too).
+worker=$(pgrep -P $gen | head -1)
+[ -n "$worker" ] || fail "no Blender worker under generate (pid $gen)"
+kill -KILL "$worker"
 wait $gen || fail "generate did not recover from a killed worker: $(cat killed.log)"
 grep -q "[1-9][0-9]* worker restart" killed.log || fail "no worker restart reported: $(cat killed.log)"
 [ "$(ls killed/train_pbr/000000/canomap/annotations | wc -l)" -eq 6 ] || fail "frames missing after a killed worker"
