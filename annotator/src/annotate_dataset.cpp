@@ -1,5 +1,6 @@
 // Whole-dataset passes: re-annotating every frame, and validating a dataset's files.
 #include <algorithm>
+#include <charconv>
 #include <cstdio>
 #include <set>
 
@@ -117,20 +118,43 @@ DatasetReport checkDataset(const fs::path& data_dir, const std::string& split, b
     }
     std::map<int, std::vector<json>> coco_by_image;
     std::set<int> coco_images;
-    for (const json& im : coco.at("images")) coco_images.insert(im.at("id").get<int>());
-    std::set<int64_t> ann_ids;
-    for (const json& a : coco.at("annotations")) {
-      coco_by_image[a.at("image_id").get<int>()].push_back(a);
-      if (!ann_ids.insert(a.at("id").get<int64_t>()).second) problem(scene / "scene_gt_coco.json", "duplicate annotation id " + a.at("id").dump());
+    try {
+      for (const json& im : coco.at("images")) coco_images.insert(im.at("id").get<int>());
+      std::set<int64_t> ann_ids;
+      for (const json& a : coco.at("annotations")) {
+        coco_by_image[a.at("image_id").get<int>()].push_back(a);
+        if (!ann_ids.insert(a.at("id").get<int64_t>()).second) problem(scene / "scene_gt_coco.json", "duplicate annotation id " + a.at("id").dump());
+      }
+    } catch (const json::exception& e) {
+      problem(scene / "scene_gt_coco.json", std::string("malformed: ") + e.what());
+      ++report.failed;
+      continue;
+    }
+    if (!gt.is_object() || !info.is_object() || !cam.is_object()) {
+      problem(scene, "scene_gt.json, scene_gt_info.json and scene_camera.json must be objects keyed by image id");
+      ++report.failed;
+      continue;
     }
     for (auto it = gt.begin(); it != gt.end(); ++it) {
       ++report.frames;
       const size_t errors_before = report.errors.size();
       const std::string key = it.key();
-      const int im_id = std::stoi(key);
+      int im_id = -1;
+      const auto [end, ec] = std::from_chars(key.data(), key.data() + key.size(), im_id);
+      if (ec != std::errc() || end != key.data() + key.size() || im_id < 0 || !it.value().is_array()) {
+        problem(scene / "scene_gt.json", "image key '" + key + "': expected a non-negative integer id with an array of instances");
+        ++report.failed;
+        continue;
+      }
       const std::string stem = imageStem(im_id);
       if (!cam.contains(key)) problem(scene / "scene_camera.json", "no entry for image " + key);
-      if (!info.contains(key) || info[key].size() != it.value().size()) problem(scene / "scene_gt_info.json", "entry for image " + key + " missing or of the wrong length");
+      // scene_gt_info's entry must have one record per instance, each with the fields checked below.
+      bool info_ok = info.contains(key) && info.at(key).is_array() && info.at(key).size() == it.value().size();
+      for (size_t g = 0; info_ok && g < it.value().size(); ++g) {
+        const json& gi = info.at(key).at(g);
+        info_ok = gi.is_object() && gi.contains("px_count_visib") && gi.at("px_count_visib").is_number_integer() && gi.contains("bbox_visib");
+      }
+      if (!info_ok) problem(scene / "scene_gt_info.json", "entry for image " + key + " missing, of the wrong length or without px_count_visib/bbox_visib");
       if (!coco_images.count(im_id)) problem(scene / "scene_gt_coco.json", "no image record for " + key);
       int W = 0, H = 0;
       try {
@@ -151,9 +175,21 @@ DatasetReport checkDataset(const fs::path& data_dir, const std::string& split, b
       } catch (const InputError& e) {
         problem(e.file(), e.what());
       }
+      if (!vertex.pixels.empty() && (vertex.width != W || vertex.height != H)) {
+        problem(scene / "canomap" / "vertex" / (stem + ".exr"), "size differs from the RGB image");
+        vertex = Plane<uint32_t>();
+      }
+      if (!instance.pixels.empty() && (instance.width != W || instance.height != H)) {
+        problem(scene / "canomap" / "instance" / (stem + ".png"), "size differs from the RGB image");
+        instance = Plane<uint8_t>();
+      }
       const std::vector<json>& anns = coco_by_image[im_id];
       for (size_t g = 0; g < it.value().size(); ++g) {
         const json& entry = it.value()[g];
+        if (!entry.is_object() || !entry.contains("obj_id") || !entry.at("obj_id").is_number_integer()) {
+          problem(scene / "scene_gt.json", "image " + key + " gt " + std::to_string(g) + ": obj_id missing or not an integer");
+          continue;
+        }
         const int obj_id = entry.at("obj_id").get<int>();
         const DatasetObject* obj = nullptr;
         try {
@@ -171,6 +207,10 @@ DatasetReport checkDataset(const fs::path& data_dir, const std::string& split, b
           problem(e.file(), e.what());
           continue;
         }
+        if (mask.width != W || mask.height != H || visib.width != W || visib.height != H) {
+          problem(scene / (mask.width != W || mask.height != H ? "mask" : "mask_visib") / mask_name, "size differs from the RGB image (" + std::to_string(W) + "x" + std::to_string(H) + ")");
+          continue;
+        }
         int64_t count = 0, outside = 0, wrong_vertex = 0, wrong_instance = 0;
         int x0 = W, y0 = H, x1 = -1, y1 = -1;
         for (int y = 0; y < H; ++y)
@@ -182,11 +222,13 @@ DatasetReport checkDataset(const fs::path& data_dir, const std::string& split, b
             if (instance.width == W && instance.at(x, y) != g + 1 && g < 253) ++wrong_instance;
             if (vertex.width == W && (vertex.at(x, y) == 0 || vertex.at(x, y) > uint64_t(obj->canonical_vertices))) ++wrong_vertex;
           }
-        const json& gi = info[key][g];
         const std::string where = "image " + key + " gt " + std::to_string(g);
-        if (gi.at("px_count_visib").get<int64_t>() != count) problem(scene / "scene_gt_info.json", where + ": px_count_visib differs from mask_visib");
-        const json box = count ? json::array({x0, y0, x1 - x0, y1 - y0}) : json::array({-1, -1, -1, -1});
-        if (gi.at("bbox_visib") != box) problem(scene / "scene_gt_info.json", where + ": bbox_visib " + gi.at("bbox_visib").dump() + " != mask's " + box.dump());
+        if (info_ok) {
+          const json& gi = info.at(key).at(g);
+          if (gi.at("px_count_visib").get<int64_t>() != count) problem(scene / "scene_gt_info.json", where + ": px_count_visib differs from mask_visib");
+          const json box = count ? json::array({x0, y0, x1 - x0, y1 - y0}) : json::array({-1, -1, -1, -1});
+          if (gi.at("bbox_visib") != box) problem(scene / "scene_gt_info.json", where + ": bbox_visib " + gi.at("bbox_visib").dump() + " != mask's " + box.dump());
+        }
         if (outside) problem(scene / "mask_visib" / mask_name, std::to_string(outside) + " visible pixels outside the full silhouette");
         if (wrong_instance) problem(scene / "canomap" / "instance" / (stem + ".png"), where + ": " + std::to_string(wrong_instance) + " pixels disagree with mask_visib");
         if (wrong_vertex) problem(scene / "canomap" / "vertex" / (stem + ".exr"), where + ": " + std::to_string(wrong_vertex) + " vertex ids missing or out of range");
