@@ -315,6 +315,8 @@ FrameSummary annotateFrame(const fs::path& scene_dir, const FrameSpec& spec, con
                                 {"ignore", visib_fract < 0.1},
                                 {"visib_fract", visib_fract},
                                 {"segmentation", {{"size", {H, W}}, {"counts", encodeCocoRle(binary, W, H)}}},
+                                {"width", W},  // as the BOP toolkit's create_annotation_info writes them
+                                {"height", H},
                                 {"dp_x", dp_x},
                                 {"dp_y", dp_y},
                                 {"dp_vertex", dp_vertex},

@@ -105,7 +105,7 @@ def main():
         assert len(images) == len(coco["images"]), "duplicate image ids"
         ids = set()
         for a in coco["annotations"]:
-            for key in ("id", "image_id", "category_id", "bbox", "area", "iscrowd", "segmentation",
+            for key in ("id", "image_id", "category_id", "bbox", "area", "iscrowd", "segmentation", "width", "height",
                         "dp_x", "dp_y", "dp_vertex", "ref_model"):
                 assert key in a, f"annotation {a.get('id')}: missing {key}"
             assert a["id"] not in ids, "duplicate annotation id"
@@ -114,7 +114,7 @@ def main():
             assert a["iscrowd"] == 0
             im = images[a["image_id"]]
             h, w = a["segmentation"]["size"]
-            assert (h, w) == (im["height"], im["width"])
+            assert (h, w) == (im["height"], im["width"]) == (a["height"], a["width"])
             m = decode_rle(a["segmentation"]["counts"], h, w)
             assert int(m.sum()) == a["area"], "area != RLE area"
             ys, xs = np.nonzero(m)
