@@ -137,6 +137,7 @@ FrameScene buildFrameScene(const fs::path& scene_dir, const FrameSpec& spec, con
       t.gt_id = int(frame.targets.size());
       t.object = &models.object(inst.obj_id);
       t.vertices = t.object->render.vertices;
+      t.deformation = inst.deformation.kind;
       if (inst.deformation.active()) {
         const fs::path file = scene_dir / "canomap" / "deformed" / (stem + "_" + sixDigits(t.gt_id) + ".npy");
         NpyInfo info;
@@ -194,8 +195,11 @@ FrameSummary annotateFrame(const fs::path& scene_dir, const FrameSpec& spec, con
   fs::create_directories(scene_dir / "mask_visib");
   for (const FrameScene::Target& t : targets) {
     const Pose T_cam_obj = T_cam_world * t.T_world_obj;
+    // canomap_deformation (ignored by the BOP toolkit): the rigid model at this pose does not
+    // reproduce a deformed instance's mask or depth; rigid-only consumers leave those out.
     gt.push_back({{"obj_id", t.object->obj_id}, {"cam_R_m2c", rowMajor(T_cam_obj.linear())},
-                  {"cam_t_m2c", {1000 * T_cam_obj.translation().x(), 1000 * T_cam_obj.translation().y(), 1000 * T_cam_obj.translation().z()}}});
+                  {"cam_t_m2c", {1000 * T_cam_obj.translation().x(), 1000 * T_cam_obj.translation().y(), 1000 * T_cam_obj.translation().z()}},
+                  {"canomap_deformation", t.deformation}});
     // The silhouette alone, in a window around its projection that may leave the image (a
     // silhouette wider than 8 images is clipped: the camera is at or inside the object).
     const PixelRect rect = silhouetteWindow(cam, t.vertices, T_cam_obj, 8 * std::max(W, H)).rect;
@@ -320,7 +324,8 @@ FrameSummary annotateFrame(const fs::path& scene_dir, const FrameSpec& spec, con
                                 {"dp_x", dp_x},
                                 {"dp_y", dp_y},
                                 {"dp_vertex", dp_vertex},
-                                {"ref_model", t.object->name}});
+                                {"ref_model", t.object->name},
+                                {"canomap_deformation", t.deformation}});
   }
   summary.raycast_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - tr).count();
 

@@ -128,6 +128,13 @@ dt = np.dtype([(p[2], {"float": "<f4", "double": "<f8", "uchar": "u1"}[p[1]]) fo
 v = np.frombuffer(lines[1], dtype=dt, count=n)
 pts = 1000 * np.stack([v["x"], v["y"], v["z"]], 1).astype(np.float64)
 gt = json.load(open("held/train_pbr/000000/scene_gt.json"))
+# Deformed instances are marked in scene_gt.json (a field the toolkit's reader passes through),
+# and eval counts the same ones as deformed.
+scene_gt = inout.load_scene_gt("held/train_pbr/000000/scene_gt.json")
+kinds = [g["canomap_deformation"] for im in scene_gt.values() for g in im]
+assert set(kinds) <= {"none", "bend", "smooth"}, kinds
+deformed_csv = sum(int(r["deformed"]) for r in csv.DictReader(open("report/frames.csv")) if r["method"].startswith("default"))
+assert deformed_csv == sum(k != "none" for k in kinds), (deformed_csv, kinds)
 ours = {(int(r["im_id"]), int(r["gt_id"])): r for r in csv.DictReader(open("report/frames.csv")) if r["method"].startswith("default")}
 checked = 0
 for r in rows:

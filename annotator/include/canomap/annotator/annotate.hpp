@@ -75,6 +75,7 @@ struct FrameScene {
     int mesh = -1, gt_id = 0;  // ray-caster mesh, GT id (index among the targets)
     const DatasetObject* object = nullptr;
     Vertices vertices;  // object frame, deformed when the instance is
+    std::string deformation = "none";  // the spec's kind: none, bend or smooth
     Pose T_world_obj = Pose::Identity();
   };
   std::unique_ptr<RayCaster> caster;
