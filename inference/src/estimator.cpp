@@ -55,12 +55,13 @@ std::vector<Peak> centrePeaks(const OutputMaps& maps, int object, double thresho
       p.score = v;
       peaks.push_back(p);
     }
-  // A weaker peak inside the middle half of a stronger one's box is the same instance.
+  // A weaker peak inside a stronger one's box is the same instance: an elongated object's
+  // heatmap can peak twice (a 3000-step armadillo model split one instance in two that way).
   std::sort(peaks.begin(), peaks.end(), [](const Peak& a, const Peak& b) { return a.score > b.score; });
   std::vector<Peak> kept;
   for (const Peak& p : peaks) {
     bool inside = false;
-    for (const Peak& k : kept) inside = inside || (std::abs(p.u - k.u) < 0.25 * k.w && std::abs(p.v - k.v) < 0.25 * k.h);
+    for (const Peak& k : kept) inside = inside || (std::abs(p.u - k.u) < 0.5 * k.w && std::abs(p.v - k.v) < 0.5 * k.h);
     if (!inside) kept.push_back(p);
   }
   return kept;

@@ -61,7 +61,7 @@ TEST(Instances, TwoPeaksSplitTheForeground) {
   EXPECT_NE(inst[0].mask[size_t(20) * 64 + 12], inst[1].mask[size_t(20) * 64 + 12]);
 }
 
-TEST(Instances, AWeakerPeakInsideAStrongerOnesBoxIsMerged) {
+TEST(Instances, AWeakerPeakInsideAStrongerOnesBoxIsMerged) {  // and one outside it is kept (TwoPeaks...)
   const ModelFile model = tinyModel();
   Maps m;
   m.blob(2, 13, 1, 10, 3.f);

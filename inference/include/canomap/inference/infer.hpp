@@ -15,8 +15,10 @@ struct PoseOptions {
   bool paper = false;        // Algorithm 1 as the paper states it (least squares on all kept matches)
   int top_k = 5;             // candidates per pixel (Algorithm 1, step 1)
   // Algorithm 1's masks, in embedding distance (unit vectors: 0..2): M0 keeps candidates nearer
-  // than theta0, M1 those within theta1 of the pixel's median candidate distance.
-  double theta0 = 0.5, theta1 = 0.1;
+  // than theta0, M1 those within theta1 of the pixel's median candidate distance. The paper gives
+  // no values; on the armadillo model nearest distances mostly lie between 0.5 and 1 (theta0 0.5
+  // kept almost no pixel), docs/inference.md.
+  double theta0 = 1.0, theta1 = 0.3;
   // Default method: RANSAC inlier threshold as a fraction of the object's diameter.
   double inlier_fraction = 0.05;
   int ransac_iterations = 1000;
