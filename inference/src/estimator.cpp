@@ -374,35 +374,54 @@ FrameResult Estimator::solve(const Frame& frame, const OutputMaps& maps, const P
         pxy.push_back(pixel_xy[i]);
       }
       pr.correspondences = int(pm.size());
-      Pose fitted = inst.T_cam_obj;
-      bool own_fit = false;
-      if (inst.ok && pr.correspondences >= o.part_min_correspondences) {
+      pr.visible = inst.ok && pr.correspondences >= o.part_min_correspondences;
+      Pose fitted = inst.T_cam_obj;  // what carries the part's centroid into the camera frame
+      if (pr.visible) {
         const Points M = toPoints(pm), X = toPoints(px3);
+        // Matches of the part explained by pose T: within the 3D threshold, or the reprojection
+        // threshold without depth.
+        auto explained = [&](const Pose& T) {
+          int n = 0;
+          for (int i = 0; i < pr.correspondences; ++i)
+            n += inst.rgb_only ? (frame.camera.project(T * pm[size_t(i)]) - pxy[size_t(i)]).norm() < o.pnp_reprojection_px
+                               : (T * pm[size_t(i)] - px3[size_t(i)]).norm() < threshold;
+          return n;
+        };
+        bool own_fit = false;
+        Pose own = inst.T_cam_obj;
         if (inst.rgb_only) {
-          const PnpResult r = ransacPnp(M, pxy, frame.camera, o.pnp_reprojection_px, o.ransac_iterations, o.seed);
-          if (r.ok) fitted = r.T, own_fit = true, pr.inliers = int(r.inliers.size());
+          const PnpResult r = ransacPnp(M, pxy, frame.camera, o.pnp_reprojection_px, o.ransac_iterations, o.seed + 1);
+          if (r.ok) own = r.T, own_fit = true;
         } else if (o.paper) {
-          Pose T;
-          if (fitRigid(M, X, T)) fitted = T, own_fit = true, pr.inliers = pr.correspondences;
+          own_fit = fitRigid(M, X, own);
         } else {
           RansacOptions ro;
           ro.inlier_threshold_m = threshold;
           ro.max_iterations = o.ransac_iterations;
           ro.seed = o.seed + 1;
           const RansacResult r = ransacRigid(M, X, ro);
-          if (r.ok && int(r.inliers.size()) >= o.part_min_correspondences / 2) fitted = r.T, own_fit = true, pr.inliers = int(r.inliers.size());
+          if (r.ok) own = r.T, own_fit = true;
         }
         if (own_fit) {
+          pr.inliers = o.paper ? pr.correspondences : explained(own);
+          const int by_object = explained(inst.T_cam_obj);
+          // The paper always takes the part's own fit. The default prefers the object's pose (fitted
+          // to many more matches, and refined against depth) unless the part's own fit explains
+          // clearly more of its matches: then the part has moved relative to the object (a bent
+          // limb of a deformed object).
+          // Without depth a part's own PnP fit is ill-conditioned (a small patch's distance is
+          // barely constrained by its pixels): it is reported, never used for the origin.
+          pr.articulated = o.paper || (!inst.rgb_only && pr.inliers > int(1.5 * by_object) + 3);
+          if (pr.articulated) fitted = own;
           std::vector<Eigen::Vector3d> in;
           for (int i = 0; i < pr.correspondences; ++i)
-            if ((fitted * pm[size_t(i)] - px3[size_t(i)]).norm() < threshold || o.paper || inst.rgb_only) in.push_back(pm[size_t(i)]);
+            if (o.paper || (own * pm[size_t(i)] - px3[size_t(i)]).norm() < threshold || inst.rgb_only) in.push_back(pm[size_t(i)]);
           pr.has_fitted_rotation = !o.paper && wellSpread(toPoints(in), 0.05 * object.diameter_m);
-          pr.R_fitted = fitted.linear();
+          pr.R_fitted = own.linear();
         }
       }
-      pr.visible = own_fit;
-      // Origin: the part's centroid carried by its own fit (or the object's when it has none);
-      // orientation: the object's, as in the paper.
+      // Origin: the part's centroid carried by the chosen fit; orientation: the object's, as in
+      // the paper (its own fitted rotation is reported beside it).
       pr.T_cam_part.linear() = inst.T_cam_obj.linear();
       pr.T_cam_part.translation() = fitted * part.centroid;
       inst.parts.push_back(pr);

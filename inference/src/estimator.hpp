@@ -35,9 +35,10 @@ struct Frame {
 struct PartResult {
   std::string name;
   Pose T_cam_part = Pose::Identity();  // origin: the part's centroid; orientation: the object's
-  bool visible = false;                // enough correspondences in the part to fit it
+  bool visible = false;                // enough pixels matched into the part (else: occluded or out of view)
   int correspondences = 0;             // pixels matched into the part
   int inliers = 0;                     // of its own fit
+  bool articulated = false;            // its own fit explains clearly more of its matches than the object's pose
   bool has_fitted_rotation = false;    // the part's correspondences are spread enough to orient it
   Eigen::Matrix3d R_fitted = Eigen::Matrix3d::Identity();
 };

@@ -55,7 +55,8 @@ json frameJson(const FrameRef& ref, const Frame& frame, const FrameResult& r, co
                  {"T_cam_part", poseJson(p.T_cam_part)},
                  {"visible", p.visible},
                  {"n_correspondences", p.correspondences},
-                 {"inliers", p.inliers}};
+                 {"inliers", p.inliers},
+                 {"articulated", p.articulated}};
       if (p.has_fitted_rotation) {
         Pose fitted = p.T_cam_part;
         fitted.linear() = p.R_fitted;
