@@ -22,7 +22,15 @@ std::string number(double v) {
 
 void plotCurves(const std::filesystem::path& png, const std::vector<std::pair<std::string, std::vector<Curve>>>& panels,
                 const std::string& x_label) {
-  const int W = 960, panel_h = 280, margin_l = 80, margin_r = 230, margin_t = 36, margin_b = 34;
+  // The legend's margin fits its longest entry (name and last value).
+  int legend = 0;
+  for (const auto& panel : panels)
+    for (const Curve& c : panel.second) {
+      int baseline = 0;
+      const std::string text = c.name + (c.y.empty() ? "" : " " + number(c.y.back()));
+      legend = std::max(legend, cv::getTextSize(text, cv::FONT_HERSHEY_SIMPLEX, 0.42, 1, &baseline).width);
+    }
+  const int margin_r = std::max(230, legend + 52), W = 730 + margin_r, panel_h = 280, margin_l = 80, margin_t = 36, margin_b = 34;
   cv::Mat img(int(panels.size()) * panel_h, W, CV_8UC3, cv::Scalar(255, 255, 255));
   static const cv::Scalar colors[6] = {{180, 119, 31}, {14, 127, 255}, {44, 160, 44}, {40, 39, 214}, {189, 103, 148}, {75, 86, 140}};  // BGR
   const cv::Scalar black(0, 0, 0), grey(215, 215, 215);

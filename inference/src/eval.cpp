@@ -149,9 +149,9 @@ EvalReport runEval(const EvalOptions& o) {
   }
 
   std::vector<Variant> variants;
-  variants.push_back({"default (RGB-D: RANSAC + ICP)", o.pose});
+  variants.push_back({"default (RANSAC + ICP)", o.pose});
   if (o.no_icp) {
-    Variant v{"RANSAC, no ICP", o.pose};
+    Variant v{"RANSAC without ICP", o.pose};
     v.options.icp = false;
     variants.push_back(v);
   }
