@@ -448,8 +448,23 @@ EvalReport runEval(const EvalOptions& o) {
              {{"ADD-S recall vs threshold (fraction of the diameter)", adds_curves}, {"MSSD recall vs threshold (fraction of the diameter)", mssd_curves},
               {"MSPD recall vs threshold (px)", mspd_curves}},
              "threshold");
+  // Histograms: targets per bin (1 degree, 2 mm), the last bin holding everything beyond.
+  std::vector<Curve> rot_hist, tr_hist;
+  for (size_t v = 0; v < NV; ++v) {
+    Curve r{variants[v].name, {}, {}}, t{variants[v].name, {}, {}};
+    std::vector<double> rc(31, 0), tc(31, 0);
+    for (const auto& s : scores) {
+      rc[size_t(std::min(30.0, std::floor(s.rot_deg[v])))] += 1;
+      tc[size_t(std::min(30.0, std::floor(1000 * s.trans_m[v] / 2)))] += 1;
+    }
+    for (int k = 0; k <= 30; ++k) r.x.push_back(k + 0.5), r.y.push_back(rc[size_t(k)]), t.x.push_back(2 * k + 1), t.y.push_back(tc[size_t(k)]);
+    rot_hist.push_back(r), tr_hist.push_back(t);
+  }
   plotCurves(o.output / "errors.png",
-             {{"fraction of targets with rotation error under x degrees", rot_curves}, {"fraction of targets with translation error under x mm", tr_curves}},
+             {{"fraction of targets with rotation error under x degrees", rot_curves},
+              {"fraction of targets with translation error under x mm", tr_curves},
+              {"rotation error histogram: targets per 1-degree bin (last bin: 30 degrees and more)", rot_hist},
+              {"translation error histogram: targets per 2-mm bin (last bin: 60 mm and more)", tr_hist}},
              "x");
   md << "\n## Plots\n\n![recall curves](recall.png)\n\n![error distributions](errors.png)\n\n";
 
