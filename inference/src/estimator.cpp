@@ -95,7 +95,6 @@ std::vector<std::vector<Part>> readParts(const fs::path& file, const ModelFile& 
     if (model.objects[i].name == object) o = int(i);
   if (o < 0) top.fail("object", "'" + object + "' is not an object of the model " + model.path.string());
   const int64_t n = model.objects[size_t(o)].vertex_count;
-  size_t k = 0;
   for (JsonFields p : top.objects("parts")) {
     Part part;
     part.name = p.string("name");
@@ -115,7 +114,6 @@ std::vector<std::vector<Part>> readParts(const fs::path& file, const ModelFile& 
     for (int32_t i : part.vertices) part.centroid += model.objects[size_t(o)].vertices.row(i).transpose();
     part.centroid /= double(part.vertices.size());
     parts[size_t(o)].push_back(std::move(part));
-    ++k;
   }
   top.finish();
   return parts;
