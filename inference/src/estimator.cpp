@@ -5,9 +5,11 @@
 #include <chrono>
 #include <cmath>
 #include <numeric>
+#include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
 #include "canomap/core/error.hpp"
+#include "canomap/core/files.hpp"
 #include "canomap/core/json_fields.hpp"
 #include "canomap/core/mesh_io.hpp"
 #include "matching.hpp"
@@ -475,11 +477,13 @@ void writeOverlay(const fs::path& png, const Frame& frame, const FrameResult& re
   }
   cv::Mat row;
   cv::hconcat(std::vector<cv::Mat>{masks, canon, axes}, row);
-  cv::Mat rgb;
-  cv::cvtColor(row, rgb, cv::COLOR_BGR2RGB);
-  RgbImage out(rgb.cols, rgb.rows);
-  for (int v = 0; v < rgb.rows; ++v) std::memcpy(out.at(0, v), rgb.ptr(v), size_t(rgb.cols) * 3);
-  writePng(png, out);
+  writeBgrPng(png, row);
+}
+
+void writeBgrPng(const fs::path& png, const cv::Mat& bgr) {
+  std::vector<uchar> bytes;
+  if (!cv::imencode(".png", bgr, bytes)) throw Error("cannot encode " + png.string());
+  writeFileAtomic(png, std::string(bytes.begin(), bytes.end()));
 }
 
 }  // namespace canomap::inference

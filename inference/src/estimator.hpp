@@ -97,6 +97,9 @@ class Estimator {
   std::vector<std::vector<cv::Vec3b>> colours_;
 };
 
+// An 8-bit BGR image as PNG, atomically.
+void writeBgrPng(const std::filesystem::path& png, const cv::Mat& bgr);
+
 // The side-by-side PNG of --viz: predicted masks, canonical map colours, object and part axes.
 void writeOverlay(const std::filesystem::path& png, const Frame& frame, const FrameResult& result, const Estimator& estimator);
 

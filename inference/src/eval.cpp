@@ -6,6 +6,7 @@
 #include <cstdio>
 #include <map>
 #include <numeric>
+#include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <sstream>
 
@@ -176,7 +177,7 @@ EvalReport runEval(const EvalOptions& o) {
   std::vector<TargetScore> scores;
   std::map<int, json> scene_gt, scene_info;
   double network_ms = 0, decode_ms = 0, matching_ms = 0, pose_ms = 0;
-  int failed_frames = 0, evaluated_frames = 0;
+  int failed_frames = 0, evaluated_frames = 0, image_width = 0;
   ProgressBar bar("eval", int64_t(frames.size()), "images", !o.quiet);
   for (const FrameRef& ref : frames) {
     throwIfInterrupted();
@@ -201,6 +202,7 @@ EvalReport runEval(const EvalOptions& o) {
       const Plane<uint32_t> gt_vertex = readExrUint(scene / "canomap" / "vertex" / (stem + ".exr"));
       const Plane<uint8_t> gt_instance = readPngGray(scene / "canomap" / "instance" / (stem + ".png"));
       const int W = frame.bgr.cols, H = frame.bgr.rows;
+      if (image_width == 0) image_width = W;  // BOP's MSPD thresholds scale with it
 
       // Ground-truth targets, matched to predicted instances (same object) by mask IoU, greedily.
       struct Gt {
@@ -362,11 +364,7 @@ EvalReport runEval(const EvalOptions& o) {
         "(0.05-0.5 diameter; 5-50 px x width/640); no symmetry is assumed for MSSD/MSPD.\n\n";
   md << "| method | targets | ADD-S 0.1d | ADD 0.1d | MSSD AR | MSPD AR | median rotation error | median translation error |\n|---|---|---|---|---|---|---|---|\n";
   const std::vector<double> mssd_t = mssdThresholds(d);
-  std::vector<double> mspd_t;
-  {
-    const Frame f0 = loadFrame(frames[0]);
-    mspd_t = mspdThresholds(f0.bgr.cols);
-  }
+  const std::vector<double> mspd_t = mspdThresholds(image_width);
   const char* kinds[3] = {"all", "rigid", "deformed"};
   for (size_t v = 0; v < NV; ++v)
     for (int kind = 1; kind <= 2; ++kind) {
@@ -482,17 +480,15 @@ EvalReport runEval(const EvalOptions& o) {
     if (std::find(shown.begin(), shown.end(), s->frame_name) != shown.end()) continue;
     const fs::path png = overlays / (s->frame_name + ".png");
     if (!fs::exists(png)) continue;
-    const RgbImage img = readPng(png);
-    cv::Mat m(img.height, img.width, CV_8UC3, const_cast<uint8_t*>(img.pixels.data()));
-    rows.push_back(m.clone());
+    const cv::Mat m = cv::imread(png.string(), cv::IMREAD_COLOR);
+    if (m.empty()) continue;
+    rows.push_back(m);
     shown.push_back(s->frame_name);
   }
   if (!rows.empty()) {
     cv::Mat grid;
     cv::vconcat(rows, grid);
-    RgbImage out(grid.cols, grid.rows);
-    for (int y = 0; y < grid.rows; ++y) std::memcpy(out.at(0, y), grid.ptr(y), size_t(grid.cols) * 3);
-    writePng(o.output / "worst.png", out);
+    writeBgrPng(o.output / "worst.png", grid);
     md << "\n![worst frames: predicted masks, canonical maps, object and part axes](worst.png)\n";
   }
   writeFileAtomic(o.output / "report.md", md.str());

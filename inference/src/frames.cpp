@@ -4,6 +4,7 @@
 #include <charconv>
 #include <opencv2/imgcodecs.hpp>
 
+#include "canomap/annotator/annotate.hpp"
 #include "canomap/core/error.hpp"
 #include "canomap/core/image.hpp"
 #include "canomap/core/json_fields.hpp"
@@ -18,12 +19,6 @@ namespace {
 bool parseInt(const std::string& s, int& out) {
   const auto [p, ec] = std::from_chars(s.data(), s.data() + s.size(), out);
   return ec == std::errc() && p == s.data() + s.size();
-}
-
-std::string sixDigits(int v) {
-  char b[16];
-  std::snprintf(b, sizeof b, "%06d", v);
-  return b;
 }
 
 fs::path existingImage(const fs::path& dir, const std::string& stem) {
@@ -75,14 +70,14 @@ std::vector<FrameRef> listSplitFrames(const fs::path& split_dir, const std::stri
       FrameRef f;
       f.scene_id = scene_id, f.im_id = id;
       readBopCamera(JsonFields(cams.at(key), cam_file, key), f.camera, f.depth_scale_mm);
-      const std::string stem = sixDigits(id);
+      const std::string stem = imageStem(id);
       f.rgb = existingImage(scene / "rgb", stem);
       if (f.rgb.empty()) f.rgb = scene / "rgb" / (stem + ".png");  // reported when read
       if (depth_source != "none") {
         f.depth = existingImage(scene / depth_dir, stem);
         if (f.depth.empty()) f.depth = scene / depth_dir / (stem + ".png");
       }
-      f.name = sixDigits(scene_id) + "_" + stem;
+      f.name = imageStem(scene_id) + "_" + stem;
       frames.push_back(f);
     }
   }
