@@ -1,8 +1,9 @@
 // `prepare` step by step on one mesh, with the numbers issue #2 asks for: a per-step breakdown,
 // the eigensolve against SciPy's eigsh on the same matrices (run by run_prepare_bench.sh in the
 // same run), and geodesic throughput in sources/s.
-// Usage: prepare_bench MESH OUT_DIR [K=256] [MAX_VERTICES=25000] [THREADS=0] [STEPS=all|eigensolve]
-// (eigensolve: our block solver only, no Spectra, geodesics or symmetry, to time solver changes)
+// Usage: prepare_bench MESH OUT_DIR [K=256] [MAX_VERTICES=25000] [THREADS=0] [STEPS=all|eigensolve|stall]
+// (eigensolve: our block solver only, no Spectra, geodesics or symmetry, to time solver changes;
+// stall: the same with a tolerance it cannot reach, to time how soon it gives up for Spectra)
 #include <unsupported/Eigen/SparseExtra>
 
 #include <chrono>
@@ -34,7 +35,8 @@ int main(int argc, char** argv) {
   const int k = argc > 3 ? std::atoi(argv[3]) : 256;
   const int64_t max_vertices = argc > 4 ? std::atoll(argv[4]) : 25000;
   const int threads = argc > 5 && std::atoi(argv[5]) > 0 ? std::atoi(argv[5]) : canomap::defaultThreadCount();
-  const bool eigensolve_only = argc > 6 && std::string(argv[6]) == "eigensolve";
+  const bool stall = argc > 6 && std::string(argv[6]) == "stall";
+  const bool eigensolve_only = argc > 6 && (std::string(argv[6]) == "eigensolve" || stall);
 
   auto t = Clock::now();
   canomap::TriangleMesh scan = canomap::loadMesh(argv[1]);
@@ -58,6 +60,10 @@ int main(int argc, char** argv) {
 
   canomap::LboOptions lbo_options;
   lbo_options.eigenpairs = k;
+  if (stall) {
+    lbo_options.block_tolerance = 1e-20;
+    lbo_options.block_attainable_ulps = 0;
+  }
   if (!eigensolve_only) {  // Spectra's Lanczos on the same problem, for the record
     canomap::LboOptions spectra = lbo_options;
     spectra.solver = canomap::EigenSolverKind::Spectra;
@@ -71,7 +77,10 @@ int main(int argc, char** argv) {
   canomap::writeNpy(out / "eigenvalues.npy", canomap::DType::Float64, {k}, lbo.eigenvalues.data());
   std::ofstream(out / "shift.txt") << lbo.shift << "\n";
   if (eigensolve_only) {
-    std::printf("eigensolve %.2f s (%s, %d restarts)\neigensolve_seconds %.3f\n", t_eigen, lbo.solver.c_str(), lbo.iterations, t_eigen);
+    std::printf("eigensolve %.2f s (%s, %d restarts, residual %.2g, attainable %.2g)\n", t_eigen, lbo.solver.c_str(), lbo.iterations,
+                lbo.max_residual, lbo.attainable_residual);
+    if (!lbo.fallback.empty()) std::printf("fallback after %.2f s: %s\n", lbo.fallback_after_s, lbo.fallback.c_str());
+    std::printf("eigensolve_seconds %.3f\n", t_eigen);
     return 0;
   }
 

@@ -6,6 +6,7 @@
 #include <tbb/parallel_for.h>
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <limits>
 #include <numeric>
 #include <random>
@@ -27,6 +28,12 @@ namespace canomap::detail {
 
 namespace {
 using Matrix = Eigen::MatrixXd;
+
+std::string formatResidual(double r) {
+  char text[32];
+  std::snprintf(text, sizeof text, "%.2g", r);
+  return text;
+}
 
 // C = alpha * op(A) * op(B) + beta * C through the system BLAS (OpenBLAS: multi-threaded).
 // Eigen's own products are single-threaded here, and these are the solver's hot spots.
@@ -150,6 +157,36 @@ void gramSchmidtTwice(const Eigen::Ref<const Matrix>& basis, const Eigen::Vector
 
 }  // namespace
 
+double explicitResiduals(const Eigen::SparseMatrix<double>& L, const Eigen::VectorXd& mass, const Eigen::Ref<const Eigen::MatrixXd>& y,
+                         Eigen::MatrixXd& workspace, Eigen::VectorXd& lambda) {
+  // One sparse product per column, in parallel: Eigen's L * Y with K columns at once took 0.39 s
+  // per check inside the solver, this 0.14 s (timers, armadillo).
+  const Eigen::Index k = y.cols();
+  if (workspace.rows() != y.rows() || workspace.cols() < k) workspace.resize(y.rows(), k);
+  lambda.resize(k);
+  Eigen::VectorXd residual_squared(k);
+  tbb::parallel_for(Eigen::Index(0), k, [&](Eigen::Index j) {
+    auto lyj = workspace.col(j);
+    lyj.noalias() = L * y.col(j);
+    lambda[j] = y.col(j).dot(lyj);  // Rayleigh quotient (y is M-normalised)
+    lyj -= lambda[j] * mass.cwiseProduct(y.col(j));
+    residual_squared[j] = (lyj.array().square() / mass.array()).sum();
+  });
+  return std::sqrt(residual_squared.maxCoeff());
+}
+
+double attainableResidual(const Eigen::SparseMatrix<double>& L, const Eigen::VectorXd& mass, double ulps) {
+  // 100 ulps of the Gershgorin bound (about twice lambda_max on the corpus): on libcgal-demo's
+  // camel the solver reached 5 at its first explicit check, and 130 after 20 more restarts (the
+  // kept Ritz vectors gather rounding). On armadillo the floor is 0.02 of the 1e-9 lambda_K asked
+  // for, so it decides nothing there.
+  Eigen::VectorXd row_sums = Eigen::VectorXd::Zero(L.rows());
+  for (Eigen::Index c = 0; c < L.outerSize(); ++c)
+    for (Eigen::SparseMatrix<double>::InnerIterator it(L, c); it; ++it) row_sums[it.row()] += std::abs(it.value());
+  const double lambda_bound = (row_sums.array() / mass.array()).maxCoeff();
+  return ulps * std::numeric_limits<double>::epsilon() * lambda_bound;
+}
+
 BlockKrylovResult lowestEigenpairs(const Eigen::SparseMatrix<double>& L, const Eigen::VectorXd& mass, int k,
                                    const BlockKrylovOptions& options) {
   // Krylov-Schur with blocks on the shift-invert operator Op = (L - sigma M)^-1 M, self-adjoint
@@ -188,10 +225,14 @@ BlockKrylovResult lowestEigenpairs(const Eigen::SparseMatrix<double>& L, const E
     v.leftCols(b) = start;
   }
   Eigen::Index nv = b;  // columns of V; T holds the coefficients of all but the last block
-  const Eigen::VectorXd inv_mass = mass.cwiseInverse();
   // The Ritz vectors and their images under L (54 and 51 MB on armadillo) are over glibc's
   // 32 MiB mmap ceiling: allocated per restart, their pages were faulted in anew every time.
   Matrix y(n, keep), ly(n, k);
+  const double attainable = attainableResidual(L, mass, options.attainable_ulps);
+  double best_residual = std::numeric_limits<double>::infinity();
+  int checks_without_progress = 0;
+  double best_estimate = std::numeric_limits<double>::infinity();
+  int restarts_without_progress = 0;
 
   for (result.restarts = 0; result.restarts <= options.max_restarts; ++result.restarts) {
     while (nv <= m_max) {  // expand block c = nv - b: V gets block nv
@@ -232,26 +273,43 @@ BlockKrylovResult lowestEigenpairs(const Eigen::SparseMatrix<double>& L, const E
     const Matrix coupling = t.block(m, m - b, b, b) * s.bottomRows(b);  // R_last S_last
     double estimate = 0;
     for (int j = 0; j < k; ++j) estimate = std::max(estimate, coupling.col(j).norm() / std::abs(theta[j]));
+    // No progress from the estimates either: they must halve within a few restarts (they fell
+    // by 1e3-1e4 per restart on every mesh of the corpus before converging).
+    // Below 1e-12 the estimates are rounding noise: only the explicit check can tell more.
+    const bool estimate_converged = estimate <= std::max(options.tolerance, 1e-12);
+    if (!estimate_converged) {
+      if (estimate < 0.5 * best_estimate) {
+        best_estimate = estimate;
+        restarts_without_progress = 0;
+      } else if (++restarts_without_progress >= 2 * options.stagnant_checks) {
+        throw EigenSolveStalled("Laplace-Beltrami: the block eigensolver stagnated at estimated residual " + formatResidual(estimate) +
+                                " after " + std::to_string(result.restarts + 1) + " restarts");
+      }
+    }
     double worst = std::numeric_limits<double>::infinity();
     Eigen::VectorXd lambda;
     // Every fourth restart and the last one check anyway, so that an estimate that misjudges
     // convergence costs restarts, never the result.
-    if (estimate <= options.tolerance || result.restarts % 4 == 3 || result.restarts == options.max_restarts) {
+    if (estimate_converged || result.restarts % 4 == 3 || result.restarts == options.max_restarts) {
       // Converged when the explicit residuals |L y - lambda M y|_{M^-1} of all k are small.
-      // One sparse product per column, in parallel: Eigen's L * Y with K columns at once took
-      // 0.39 s per check inside the solver, this 0.14 s (timers, armadillo).
-      lambda.resize(k);
-      Eigen::VectorXd residual_squared(k);
-      tbb::parallel_for(0, k, [&](int j) {
-        auto lyj = ly.col(j);
-        lyj.noalias() = L * y.col(j);
-        lambda[j] = y.col(j).dot(lyj);  // Rayleigh quotient (y is M-normalised)
-        lyj -= lambda[j] * mass.cwiseProduct(y.col(j));
-        residual_squared[j] = (lyj.array().square() * inv_mass.array()).sum();
-      });
-      worst = std::sqrt(residual_squared.maxCoeff()) / std::max(std::abs(lambda.maxCoeff()), 1e-300);
+      const double worst_absolute = explicitResiduals(L, mass, y.leftCols(k), ly, lambda);
+      const double lambda_k = std::max(std::abs(lambda.maxCoeff()), 1e-300);
+      worst = worst_absolute / lambda_k;
+      result.max_residual = worst;
+      if (estimate_converged && worst_absolute <= attainable) worst = 0;  // as good as the arithmetic allows
+      // Stagnation: the estimates say converged but the explicit residual stopped falling (it
+      // can even grow: the kept Ritz vectors gather rounding at every restart).
+      if (estimate_converged && worst > options.tolerance) {
+        if (worst < 0.5 * best_residual) {
+          best_residual = worst;
+          checks_without_progress = 0;
+        } else if (++checks_without_progress >= options.stagnant_checks) {
+          throw EigenSolveStalled("Laplace-Beltrami: the block eigensolver stagnated at residual " + formatResidual(worst) +
+                                  " (attainable " + formatResidual(attainable / lambda_k) + ") after " +
+                                  std::to_string(result.restarts + 1) + " restarts");
+        }
+      }
     }
-    if (std::isfinite(worst)) result.max_residual = worst;
     if (worst <= options.tolerance) {
       // Ritz values come in theta order; sort by lambda (ascending) to be safe.
       std::vector<int> order(k);
@@ -275,7 +333,8 @@ BlockKrylovResult lowestEigenpairs(const Eigen::SparseMatrix<double>& L, const E
     t.block(keep, 0, b, keep) = coupling;
     nv = keep + b;
   }
-  throw Error("Laplace-Beltrami: the block eigensolver did not converge (residual " + std::to_string(result.max_residual) + ")");
+  throw EigenSolveStalled("Laplace-Beltrami: the block eigensolver did not converge in " + std::to_string(options.max_restarts) +
+                          " restarts (residual " + formatResidual(result.max_residual) + ")");
 }
 
 }  // namespace canomap::detail

@@ -5,6 +5,7 @@
 #include <Spectra/MatOp/SparseSymMatProd.h>
 #include <Spectra/SymGEigsShiftSolver.h>
 
+#include <chrono>
 #include <numbers>
 
 #include "block_lanczos.hpp"
@@ -65,26 +66,7 @@ LboBasis computeLbo(const Laplacian& lap, const LboOptions& options) {
   EigenSolverKind kind = options.solver;
   if (kind == EigenSolverKind::Auto) kind = (n <= 600 || 4 * k >= n) ? EigenSolverKind::Dense : EigenSolverKind::BlockKrylov;
 
-  if (kind == EigenSolverKind::Dense) {
-    const Eigen::MatrixXd l = Eigen::MatrixXd(lap.stiffness);
-    const Eigen::MatrixXd m = Eigen::MatrixXd(mass);
-    Eigen::GeneralizedSelfAdjointEigenSolver<Eigen::MatrixXd> es(l, m);
-    if (es.info() != Eigen::Success) throw Error("Laplace-Beltrami: dense eigensolver failed");
-    out.eigenvalues = es.eigenvalues().head(k);
-    out.basis = es.eigenvectors().leftCols(k);
-    out.solver = "dense";
-  } else if (kind == EigenSolverKind::BlockKrylov) {
-    detail::BlockKrylovOptions bo;
-    bo.block_size = options.block_size;
-    bo.tolerance = 10 * options.tolerance;
-    bo.shift = out.shift;
-    bo.max_restarts = options.max_iterations;
-    detail::BlockKrylovResult r = detail::lowestEigenpairs(lap.stiffness, lap.mass, k, bo);
-    out.eigenvalues = std::move(r.eigenvalues);
-    out.basis = std::move(r.eigenvectors);
-    out.iterations = r.restarts;
-    out.solver = "block-krylov";
-  } else {
+  auto spectra = [&] {
     CholmodShiftInvert op(lap.stiffness, mass);
     Spectra::SparseSymMatProd<double> bop(mass);
     const Eigen::Index ncv = std::min<Eigen::Index>(
@@ -100,6 +82,47 @@ LboBasis computeLbo(const Laplacian& lap, const LboOptions& options) {
     out.basis = eigs.eigenvectors();
     out.iterations = static_cast<int>(eigs.num_iterations());
     out.solver = "spectra";
+  };
+
+  if (kind == EigenSolverKind::Dense) {
+    const Eigen::MatrixXd l = Eigen::MatrixXd(lap.stiffness);
+    const Eigen::MatrixXd m = Eigen::MatrixXd(mass);
+    Eigen::GeneralizedSelfAdjointEigenSolver<Eigen::MatrixXd> es(l, m);
+    if (es.info() != Eigen::Success) throw Error("Laplace-Beltrami: dense eigensolver failed");
+    out.eigenvalues = es.eigenvalues().head(k);
+    out.basis = es.eigenvectors().leftCols(k);
+    out.solver = "dense";
+  } else if (kind == EigenSolverKind::BlockKrylov) {
+    detail::BlockKrylovOptions bo;
+    bo.block_size = options.block_size;
+    bo.tolerance = options.block_tolerance;
+    bo.attainable_ulps = options.block_attainable_ulps;
+    bo.shift = out.shift;
+    bo.max_restarts = options.max_iterations;
+    const auto start = std::chrono::steady_clock::now();
+    try {
+      detail::BlockKrylovResult r = detail::lowestEigenpairs(lap.stiffness, lap.mass, k, bo);
+      out.eigenvalues = std::move(r.eigenvalues);
+      out.basis = std::move(r.eigenvectors);
+      out.iterations = r.restarts;
+      out.solver = "block-krylov";
+    } catch (const detail::EigenSolveStalled& e) {
+      if (options.solver != EigenSolverKind::Auto) throw;
+      // Spectra's Lanczos converges on its own Ritz estimates, in the shift-inverted operator's
+      // terms, where the wide eigenvalue range of such meshes does not limit the accuracy.
+      out.fallback = e.what();
+      out.fallback_after_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+      spectra();
+    }
+  } else {
+    spectra();
+  }
+  {
+    Eigen::MatrixXd workspace;
+    Eigen::VectorXd rayleigh;
+    const double lambda_k = std::max(std::abs(out.eigenvalues.maxCoeff()), 1e-300);
+    out.max_residual = detail::explicitResiduals(lap.stiffness, lap.mass, out.basis, workspace, rayleigh) / lambda_k;
+    out.attainable_residual = detail::attainableResidual(lap.stiffness, lap.mass, options.block_attainable_ulps) / lambda_k;
   }
   fixSigns(out.basis);
   return out;

@@ -194,6 +194,7 @@ PrepareReport prepareObject(const fs::path& scan, const fs::path& bundle_dir, co
     lbo_options.eigenpairs = options.lbo_eigenpairs;
     const LboBasis lbo = computeLbo(laplacian, lbo_options);
     const int k = static_cast<int>(lbo.eigenvalues.size());
+    if (!lbo.fallback.empty()) report.warnings.push_back(lbo.fallback + "; solved by Spectra's Lanczos instead");
     if (k < options.lbo_eigenpairs)
       report.warnings.push_back("only " + std::to_string(k) + " eigenpairs (the mesh has " + std::to_string(n) + " vertices)");
     {
@@ -281,7 +282,9 @@ PrepareReport prepareObject(const fs::path& scan, const fs::path& bundle_dir, co
     info["lbo"] = {{"basis", "lbo_basis.npy"}, {"eigenvalues", "lbo_eigenvalues.npy"}, {"mass", "lbo_mass.npy"}, {"k", k},
                    {"laplacian", "cotan on the intrinsic Delaunay triangulation"}, {"edge_flips", laplacian.flips},
                    {"mass_matrix", "lumped (barycentric)"}, {"solver", lbo.solver}, {"shift", lbo.shift},
-                   {"normalization", "M-orthonormal"}};
+                   {"iterations", lbo.iterations}, {"max_relative_residual", lbo.max_residual},
+                   {"attainable_relative_residual", lbo.attainable_residual}, {"normalization", "M-orthonormal"}};
+    if (!lbo.fallback.empty()) info["lbo"]["fallback"] = {{"reason", lbo.fallback}, {"after_s", lbo.fallback_after_s}};
     info["geodesics"] = {{"file", "geodesics.npy"}, {"method", "heat"}, {"dtype", "float16"}, {"units", "m"},
                          {"heat_time_m2", options.heat.time_factor * laplacian.mean_edge_length * laplacian.mean_edge_length},
                          {"symmetrized", true}, {"unreachable", "inf"}};

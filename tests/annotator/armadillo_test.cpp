@@ -10,6 +10,7 @@
 #include <random>
 #include <thread>
 
+#include "../../annotator/src/block_lanczos.hpp"
 #include "../../annotator/src/steps.hpp"
 #include "canomap/annotator/geodesics.hpp"
 #include "canomap/annotator/laplacian.hpp"
@@ -122,6 +123,68 @@ TEST(Armadillo, EigenvaluesAgreeWithDenseSolver) {
     ++compared;
   }
   EXPECT_GT(compared, 20);
+}
+
+
+// libcgal-demo's camel (9,770 vertices) has triangles 5e5 times smaller in area than others:
+// lambda_max / lambda_K is 7.7e6, and a residual of 1e-9 lambda_K is below what double
+// arithmetic reaches (the solver used to spin for 1,000 restarts and fail). It converges to the
+// attainable floor in a few restarts, with eigenvalues equal to Spectra's.
+TEST(Camel, BlockSolverReachesTheAttainableResidualOnAWideRangeOfTriangleSizes) {
+  const TriangleMesh mesh = loadMesh(test::cgalMeshDir() / "camel.off");
+  const Laplacian lap = buildLaplacian(mesh.vertices, mesh.faces);
+  LboOptions options;
+  options.eigenpairs = 256;
+  const LboBasis ours = computeLbo(lap, options);
+  EXPECT_EQ(ours.solver, "block-krylov");
+  EXPECT_TRUE(ours.fallback.empty()) << ours.fallback;
+  EXPECT_LE(ours.iterations, 6);
+  EXPECT_GT(ours.max_residual, options.block_tolerance);  // the case this test is about
+  EXPECT_LE(ours.max_residual, ours.attainable_residual);
+  options.solver = EigenSolverKind::Spectra;
+  const LboBasis reference = computeLbo(lap, options);
+  double worst = 0;
+  for (int k = 1; k < 256; ++k)
+    worst = std::max(worst, std::abs(ours.eigenvalues[k] - reference.eigenvalues[k]) / reference.eigenvalues[k]);
+  std::printf("camel: residual %.2g (attainable %.2g) in %d restarts; eigenvalues vs Spectra %.2e\n", ours.max_residual,
+              ours.attainable_residual, ours.iterations, worst);
+  EXPECT_LT(worst, 1e-8);
+  const Eigen::MatrixXd gram = ours.basis.transpose() * lap.mass.asDiagonal() * ours.basis;
+  EXPECT_LT((gram - Eigen::MatrixXd::Identity(256, 256)).cwiseAbs().maxCoeff(), 1e-8);
+}
+
+// A tolerance that cannot be met (and no floor for what the arithmetic reaches): the block solver
+// notices within a few restarts, and Auto mode falls back to Spectra with the dense solver's answer.
+TEST(Armadillo, StagnatingBlockSolveFallsBackToSpectra) {
+  const TriangleMesh full = armadillo();
+  const TriangleMesh mesh = detail::simplifyMesh(full.vertices, full.faces, 2000);
+  const Laplacian lap = buildLaplacian(mesh.vertices, mesh.faces);
+  detail::BlockKrylovOptions block;
+  block.tolerance = 1e-20;
+  block.attainable_ulps = 0;
+  block.shift = -0.01 * 4 * 3.141592653589793 / lap.mass.sum();
+  try {
+    detail::lowestEigenpairs(lap.stiffness, lap.mass, 100, block);
+    ADD_FAILURE() << "an unreachable tolerance converged";
+  } catch (const detail::EigenSolveStalled& e) {
+    const std::string what = e.what();
+    EXPECT_NE(what.find("stagnated"), std::string::npos) << what;
+    const int restarts = std::stoi(what.substr(what.find("after ") + 6));
+    EXPECT_LE(restarts, 10) << what;
+  }
+  LboOptions options;
+  options.eigenpairs = 100;
+  options.solver = EigenSolverKind::Dense;
+  const LboBasis dense = computeLbo(lap, options);
+  options.solver = EigenSolverKind::Auto;
+  options.block_tolerance = 1e-20;
+  options.block_attainable_ulps = 0;
+  const LboBasis fallback = computeLbo(lap, options);
+  EXPECT_EQ(fallback.solver, "spectra");
+  EXPECT_NE(fallback.fallback.find("stagnated"), std::string::npos) << fallback.fallback;
+  double worst = 0;
+  for (int k = 1; k < 100; ++k) worst = std::max(worst, std::abs(fallback.eigenvalues[k] - dense.eigenvalues[k]) / dense.eigenvalues[k]);
+  EXPECT_LT(worst, 1e-6);
 }
 
 }  // namespace
