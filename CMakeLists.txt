@@ -46,6 +46,7 @@ target_include_directories(canomap_cholmod SYSTEM INTERFACE ${CHOLMOD_INCLUDE_DI
 target_link_libraries(canomap_cholmod INTERFACE ${CHOLMOD_LIBRARY})
 
 add_subdirectory(core)
+add_subdirectory(prepare)
 add_subdirectory(annotator)
 add_subdirectory(generator)
 add_subdirectory(trainer)

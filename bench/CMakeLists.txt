@@ -1,8 +1,8 @@
 # Benchmarks and measurement tools: built, never run by ctest (see bench/README.md).
 add_executable(geodesic_accuracy geodesic_accuracy.cpp)
-target_link_libraries(geodesic_accuracy PRIVATE canomap_annotator canomap_core CGAL::CGAL)
+target_link_libraries(geodesic_accuracy PRIVATE canomap_prepare canomap_core CGAL::CGAL)
 add_executable(prepare_bench prepare_bench.cpp)
-target_link_libraries(prepare_bench PRIVATE canomap_annotator canomap_core)
+target_link_libraries(prepare_bench PRIVATE canomap_prepare canomap_core)
 add_executable(raycast_bench raycast_bench.cpp)
 target_link_libraries(raycast_bench PRIVATE canomap_annotator canomap_core embree)
 # Debian's Embree needs ray masks set; Open3D 0.16 leaves them 0 and misses every ray. This shim,
@@ -13,4 +13,4 @@ add_executable(matching_bench matching_bench.cpp)
 target_link_libraries(matching_bench PRIVATE canomap_inference canomap_core BLAS::BLAS)
 target_include_directories(matching_bench PRIVATE ${PROJECT_SOURCE_DIR}/inference/src)
 add_executable(mesh_corpus mesh_corpus.cpp)
-target_link_libraries(mesh_corpus PRIVATE canomap_annotator canomap_core)
+target_link_libraries(mesh_corpus PRIVATE canomap_prepare canomap_core)

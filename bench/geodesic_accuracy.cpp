@@ -8,9 +8,9 @@
 #include <cstdio>
 #include <random>
 
-#include "canomap/annotator/geodesics.hpp"
-#include "canomap/annotator/laplacian.hpp"
-#include "canomap/annotator/mesh_cleanup.hpp"
+#include "canomap/prepare/geodesics.hpp"
+#include "canomap/prepare/laplacian.hpp"
+#include "canomap/prepare/mesh_cleanup.hpp"
 #include "canomap/core/mesh_io.hpp"
 
 using Kernel = CGAL::Exact_predicates_inexact_constructions_kernel;

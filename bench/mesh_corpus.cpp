@@ -5,7 +5,7 @@
 #include <cstdio>
 #include <exception>
 
-#include "canomap/annotator/mesh_cleanup.hpp"
+#include "canomap/prepare/mesh_cleanup.hpp"
 #include "canomap/core/mesh_io.hpp"
 
 int main(int argc, char** argv) {

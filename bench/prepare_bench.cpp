@@ -12,12 +12,12 @@
 #include <fstream>
 #include <string>
 
-#include "../annotator/src/steps.hpp"
-#include "canomap/annotator/geodesics.hpp"
-#include "canomap/annotator/laplacian.hpp"
-#include "canomap/annotator/lbo.hpp"
-#include "canomap/annotator/mesh_cleanup.hpp"
-#include "canomap/annotator/symmetry.hpp"
+#include "../prepare/src/steps.hpp"
+#include "canomap/prepare/geodesics.hpp"
+#include "canomap/prepare/laplacian.hpp"
+#include "canomap/prepare/lbo.hpp"
+#include "canomap/prepare/mesh_cleanup.hpp"
+#include "canomap/prepare/symmetry.hpp"
 #include "canomap/core/mesh_io.hpp"
 #include "canomap/core/npy.hpp"
 #include "canomap/core/threads.hpp"

@@ -5,7 +5,7 @@
 #include <iostream>
 
 #include "canomap/annotator/annotate.hpp"
-#include "canomap/annotator/prepare.hpp"
+#include "canomap/prepare/prepare.hpp"
 #include "canomap/generator/generate.hpp"
 #include "canomap/inference/infer.hpp"
 #include "canomap/trainer/train.hpp"

@@ -28,21 +28,22 @@ add_dependencies(canomap_test_support canomap)
 # Unit tests: fast, run under the sanitizers too (label "unit").
 function(canomap_unit_test name)
   add_executable(${name} ${ARGN})
-  target_link_libraries(${name} PRIVATE canomap_test_support canomap_annotator canomap_core)
+  target_link_libraries(${name} PRIVATE canomap_test_support canomap_prepare canomap_annotator canomap_core)
   gtest_discover_tests(${name} PROPERTIES LABELS unit DISCOVERY_TIMEOUT 60)
 endfunction()
 
 # Numerical acceptance tests against references (slower; label "accuracy").
 function(canomap_accuracy_test name)
   add_executable(${name} ${ARGN})
-  target_link_libraries(${name} PRIVATE canomap_test_support canomap_annotator canomap_core CGAL::CGAL)
+  target_link_libraries(${name} PRIVATE canomap_test_support canomap_prepare canomap_annotator canomap_core CGAL::CGAL)
   gtest_discover_tests(${name} PROPERTIES LABELS accuracy DISCOVERY_TIMEOUT 60)
 endfunction()
 
 include(GoogleTest)
 canomap_unit_test(core_tests core/npy_test.cpp core/mesh_io_test.cpp core/files_test.cpp)
-canomap_unit_test(annotator_unit_tests annotator/mesh_cleanup_test.cpp annotator/laplacian_test.cpp annotator/symmetry_test.cpp annotator/raycast_test.cpp)
-canomap_accuracy_test(annotator_accuracy_tests annotator/sphere_test.cpp annotator/armadillo_test.cpp)
+canomap_unit_test(prepare_unit_tests prepare/mesh_cleanup_test.cpp prepare/laplacian_test.cpp prepare/symmetry_test.cpp)
+canomap_accuracy_test(prepare_accuracy_tests prepare/sphere_test.cpp prepare/armadillo_test.cpp)
+canomap_unit_test(annotator_unit_tests annotator/raycast_test.cpp)
 
 # Whole-CLI tests: a real prepare, its bundle read by NumPy, and bad inputs.
 add_test(NAME cli.bad_inputs COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/bad_inputs.sh $<TARGET_FILE:canomap> ${CMAKE_BINARY_DIR}/test-scratch/bad_inputs)

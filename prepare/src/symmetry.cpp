@@ -1,4 +1,4 @@
-#include "canomap/annotator/symmetry.hpp"
+#include "canomap/prepare/symmetry.hpp"
 
 #include <algorithm>
 #include <numeric>

@@ -1,4 +1,4 @@
-#include "canomap/annotator/laplacian.hpp"
+#include "canomap/prepare/laplacian.hpp"
 
 #include <algorithm>
 #include <cmath>

@@ -5,7 +5,7 @@
 
 #include <Eigen/Core>
 
-#include "canomap/annotator/laplacian.hpp"
+#include "canomap/prepare/laplacian.hpp"
 
 namespace canomap {
 

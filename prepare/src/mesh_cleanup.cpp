@@ -1,4 +1,4 @@
-#include "canomap/annotator/mesh_cleanup.hpp"
+#include "canomap/prepare/mesh_cleanup.hpp"
 
 #include <algorithm>
 #include <array>
@@ -8,7 +8,7 @@
 #include <unordered_map>
 #include <unordered_set>
 
-#include "canomap/annotator/laplacian.hpp"
+#include "canomap/prepare/laplacian.hpp"
 
 namespace canomap {
 

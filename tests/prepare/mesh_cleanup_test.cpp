@@ -1,6 +1,6 @@
 #include <gtest/gtest.h>
 
-#include "canomap/annotator/mesh_cleanup.hpp"
+#include "canomap/prepare/mesh_cleanup.hpp"
 #include "test_meshes.hpp"
 
 namespace canomap {

@@ -1,4 +1,4 @@
-#include "canomap/annotator/lbo.hpp"
+#include "canomap/prepare/lbo.hpp"
 
 #include <Eigen/CholmodSupport>
 #include <Eigen/Dense>

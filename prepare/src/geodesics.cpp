@@ -1,4 +1,4 @@
-#include "canomap/annotator/geodesics.hpp"
+#include "canomap/prepare/geodesics.hpp"
 
 #include <Eigen/CholmodSupport>
 

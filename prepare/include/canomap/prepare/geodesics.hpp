@@ -8,7 +8,7 @@
 #include <memory>
 #include <vector>
 
-#include "canomap/annotator/laplacian.hpp"
+#include "canomap/prepare/laplacian.hpp"
 #include "canomap/core/npy.hpp"
 
 namespace canomap {

@@ -5,7 +5,7 @@
 #include <fstream>
 #include <sstream>
 
-#include "canomap/annotator/prepare.hpp"
+#include "canomap/prepare/prepare.hpp"
 #include "canomap/core/error.hpp"
 #include "canomap/core/files.hpp"
 #include "canomap/core/mesh_io.hpp"

@@ -5,7 +5,7 @@
 #include <filesystem>
 #include <vector>
 
-#include "canomap/annotator/prepare.hpp"
+#include "canomap/prepare/prepare.hpp"
 #include "canomap/core/mesh.hpp"
 
 namespace canomap::detail {

@@ -21,7 +21,7 @@
 #include <utility>
 #include <vector>
 
-#include "canomap/annotator/geodesics.hpp"
+#include "canomap/prepare/geodesics.hpp"
 
 namespace canomap {
 

@@ -2,8 +2,8 @@
 
 #include <numeric>
 
-#include "canomap/annotator/geodesics.hpp"
-#include "canomap/annotator/laplacian.hpp"
+#include "canomap/prepare/geodesics.hpp"
+#include "canomap/prepare/laplacian.hpp"
 #include "test_meshes.hpp"
 
 namespace canomap {

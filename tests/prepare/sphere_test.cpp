@@ -6,9 +6,9 @@
 #include <numeric>
 #include <random>
 
-#include "canomap/annotator/geodesics.hpp"
-#include "canomap/annotator/laplacian.hpp"
-#include "canomap/annotator/lbo.hpp"
+#include "canomap/prepare/geodesics.hpp"
+#include "canomap/prepare/laplacian.hpp"
+#include "canomap/prepare/lbo.hpp"
 #include "test_meshes.hpp"
 
 namespace canomap {

@@ -10,11 +10,11 @@
 #include <random>
 #include <thread>
 
-#include "../../annotator/src/block_lanczos.hpp"
-#include "../../annotator/src/steps.hpp"
-#include "canomap/annotator/geodesics.hpp"
-#include "canomap/annotator/laplacian.hpp"
-#include "canomap/annotator/lbo.hpp"
+#include "../../prepare/src/block_lanczos.hpp"
+#include "../../prepare/src/steps.hpp"
+#include "canomap/prepare/geodesics.hpp"
+#include "canomap/prepare/laplacian.hpp"
+#include "canomap/prepare/lbo.hpp"
 #include "canomap/core/mesh_io.hpp"
 #include "test_meshes.hpp"
 

@@ -1,6 +1,6 @@
 #include <gtest/gtest.h>
 
-#include "canomap/annotator/symmetry.hpp"
+#include "canomap/prepare/symmetry.hpp"
 #include "test_meshes.hpp"
 
 namespace canomap {

@@ -1,4 +1,4 @@
-#include "canomap/annotator/prepare.hpp"
+#include "canomap/prepare/prepare.hpp"
 
 #include <algorithm>
 #include <chrono>
@@ -7,10 +7,10 @@
 #include <nlohmann/json.hpp>
 
 #include "bundle.hpp"
-#include "canomap/annotator/laplacian.hpp"
-#include "canomap/annotator/lbo.hpp"
-#include "canomap/annotator/mesh_cleanup.hpp"
-#include "canomap/annotator/symmetry.hpp"
+#include "canomap/prepare/laplacian.hpp"
+#include "canomap/prepare/lbo.hpp"
+#include "canomap/prepare/mesh_cleanup.hpp"
+#include "canomap/prepare/symmetry.hpp"
 #include "canomap/core/error.hpp"
 #include "canomap/core/files.hpp"
 #include "canomap/core/mesh_io.hpp"
