@@ -37,7 +37,7 @@ int main(int argc, char** argv) {
   app.require_subcommand(1);
 
   canomap::PrepareOptions prep;
-  std::string scan, out, frame = "pca", axis = "auto";
+  std::string scan, out, frame = "pca", axis = "auto", wrap = "auto";
   bool no_symmetry = false, quiet = false;
   auto* prepare = app.add_subcommand("prepare", "Scanned mesh -> object bundle (canonical mesh, LBO basis, geodesics, symmetry)");
   prepare->add_option("SCAN", scan, "Mesh file: OBJ (+MTL, textures), PLY, OFF, STL, glTF/GLB, or anything assimp reads")
@@ -59,6 +59,14 @@ int main(int argc, char** argv) {
       ->check(CLI::IsMember({"x", "y", "z", "auto"}))->capture_default_str();
   prepare->add_option("--weld-tolerance", prep.weld_tolerance, "Weld vertices closer than this fraction of the bounding-box diagonal")
       ->check(CLI::Range(0.0, 0.01))->capture_default_str();
+  prepare->add_option("--wrap", wrap, "Canonical surface = CGAL's alpha wrap of the model: auto (several pieces or non-manifold), always (also closes holes), never")
+      ->check(CLI::IsMember({"auto", "always", "never"}))->capture_default_str();
+  prepare->add_option("--wrap-alpha", prep.wrap_alpha, "Wrap ball radius, fraction of the bounding-box diagonal (narrower gaps close)")
+      ->check(CLI::Range(1e-4, 0.5))->capture_default_str();
+  prepare->add_option("--wrap-offset", prep.wrap_offset, "Wrap distance outside the model, fraction of the bounding-box diagonal")
+      ->check(CLI::Range(1e-5, 0.1))->capture_default_str();
+  prepare->add_option("--min-component-area", prep.min_component_area, "Drop pieces with less area than this fraction of the largest piece's")
+      ->check(CLI::Range(0.0, 0.999))->capture_default_str();
   prepare->add_option("--heat-time", prep.heat.time_factor, "Heat-method time step as a multiple of the squared mean edge length")
       ->check(CLI::PositiveNumber)->capture_default_str();
   prepare->add_option("-j,--threads", prep.threads, "Threads (0: all cores)")->check(CLI::NonNegativeNumber)->capture_default_str();
@@ -227,6 +235,7 @@ int main(int argc, char** argv) {
       prep.frame = frame == "keep" ? canomap::FrameMode::Keep : canomap::FrameMode::Pca;
       prep.symmetry = !no_symmetry;
       prep.symmetry_axis = axis == "x" ? 0 : axis == "y" ? 1 : axis == "z" ? 2 : -1;
+      prep.wrap = wrap == "always" ? canomap::WrapMode::Always : wrap == "never" ? canomap::WrapMode::Never : canomap::WrapMode::Auto;
       prep.show_progress = !quiet;
       return runPrepare(scan, out, prep);
     }

@@ -11,7 +11,8 @@ add_library(canomap_prepare
   src/prepare.cpp
   src/preview.cpp
   src/simplify.cpp
-  src/symmetry.cpp)
+  src/symmetry.cpp
+  src/wrap.cpp)
 target_include_directories(canomap_prepare PUBLIC include PRIVATE src)
 target_link_libraries(canomap_prepare
   PUBLIC canomap_core

@@ -42,7 +42,7 @@ endfunction()
 include(GoogleTest)
 canomap_unit_test(core_tests core/npy_test.cpp core/mesh_io_test.cpp core/files_test.cpp)
 canomap_unit_test(prepare_unit_tests prepare/mesh_cleanup_test.cpp prepare/laplacian_test.cpp prepare/symmetry_test.cpp)
-canomap_accuracy_test(prepare_accuracy_tests prepare/sphere_test.cpp prepare/armadillo_test.cpp)
+canomap_accuracy_test(prepare_accuracy_tests prepare/sphere_test.cpp prepare/armadillo_test.cpp prepare/wrap_test.cpp)
 canomap_unit_test(annotator_unit_tests annotator/raycast_test.cpp)
 
 # Whole-CLI tests: a real prepare, its bundle read by NumPy, and bad inputs.

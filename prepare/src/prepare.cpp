@@ -42,6 +42,9 @@ void validate(const PrepareOptions& o) {
   if (o.symmetry_axis < -1 || o.symmetry_axis > 2) throw InputError("", "--symmetry-axis", "must be x, y, z or auto");
   if (o.weld_tolerance < 0 || o.weld_tolerance > 0.01) throw InputError("", "--weld-tolerance", "must be in [0, 0.01]");
   if (o.heat.time_factor <= 0) throw InputError("", "--heat-time", "must be positive");
+  if (!(o.min_component_area >= 0 && o.min_component_area < 1)) throw InputError("", "--min-component-area", "must be in [0, 1)");
+  if (!(o.wrap_alpha > 0 && o.wrap_alpha <= 0.5)) throw InputError("", "--wrap-alpha", "must be in (0, 0.5]");
+  if (!(o.wrap_offset > 0 && o.wrap_offset <= 0.1)) throw InputError("", "--wrap-offset", "must be in (0, 0.1]");
 }
 
 class StepTimer {
@@ -92,10 +95,13 @@ json matrixJson(const Eigen::Matrix4d& m) {
   return rows;
 }
 
+const char* wrapModeName(WrapMode m) { return m == WrapMode::Auto ? "auto" : m == WrapMode::Always ? "always" : "never"; }
+
 std::string resumeSignature(const std::string& scan_sha, const PrepareOptions& o) {
   json s = {{"scan_sha256", scan_sha}, {"units", o.units}, {"diameter", o.target_diameter_m},
             {"frame", o.frame == FrameMode::Pca ? "pca" : "keep"}, {"vertices", o.max_canonical_vertices},
-            {"weld", o.weld_tolerance}, {"heat_time", o.heat.time_factor}, {"tool", toolVersion()}};
+            {"weld", o.weld_tolerance}, {"heat_time", o.heat.time_factor}, {"min_component_area", o.min_component_area},
+            {"wrap", wrapModeName(o.wrap)}, {"wrap_alpha", o.wrap_alpha}, {"wrap_offset", o.wrap_offset}, {"tool", toolVersion()}};
   return s.dump();
 }
 
@@ -136,18 +142,50 @@ PrepareReport prepareObject(const fs::path& scan, const fs::path& bundle_dir, co
       (long long)topology.non_manifold_edges, timer.done("cleanup"));
   if (topology.non_manifold_edges > 0)
     report.warnings.push_back(std::to_string(topology.non_manifold_edges) + " non-manifold edges (kept; they are never flipped)");
-  if (topology.components > 1)
-    report.warnings.push_back(std::to_string(topology.components) + " components: geodesics between them are infinite");
 
-  // --- canonical mesh ---
+  // --- canonical surface: one connected piece whatever the model is made of ---
+  const double canonical_diagonal = diagonal * frame.scale;
+  detail::ComponentFilter pieces = detail::dropSmallComponents(welded.mesh, options.min_component_area);
+  if (pieces.dropped > 0)
+    say(options, "dropped %d floater(s) under %.2g of the largest piece's area (%.3g%% of the surface)", pieces.dropped,
+        options.min_component_area, 100 * pieces.dropped_area_fraction);
+  const bool wrap = options.wrap == WrapMode::Always ||
+                    (options.wrap == WrapMode::Auto && (pieces.kept > 1 || topology.non_manifold_edges > 0));
+  if (pieces.kept > 1 && !wrap)
+    report.warnings.push_back(std::to_string(pieces.kept) + " components: geodesics between them are infinite (--wrap never)");
+  json wrap_json = nullptr;
+  TriangleMesh surface;
+  if (wrap) {
+    const double alpha = options.wrap_alpha * canonical_diagonal, offset = options.wrap_offset * canonical_diagonal;
+    say(options, "alpha wrap of %d piece(s)%s: alpha %.3g m, offset %.3g m ...", pieces.kept,
+        topology.non_manifold_edges > 0 ? " with non-manifold edges" : "", alpha, offset);
+    surface = detail::alphaWrap(pieces.mesh.vertices, pieces.mesh.faces, alpha, offset);
+    // Pieces more than about alpha apart get wraps of their own: keep the main one, refuse a
+    // model whose separate pieces are not small.
+    detail::ComponentFilter wrapped = detail::dropSmallComponents(surface, 0.01);
+    if (wrapped.kept > 1)
+      throw InputError(scan, "--wrap-alpha",
+                       "the model's pieces are farther apart than the wrap's alpha (" + std::to_string(wrapped.kept) +
+                           " separate wraps): raise --wrap-alpha, or prepare the pieces as separate objects");
+    surface = std::move(wrapped.mesh);
+    wrap_json = {{"alpha_m", alpha}, {"offset_m", offset}, {"pieces", pieces.kept}, {"vertices", surface.vertexCount()},
+                 {"stray_wraps_dropped", wrapped.dropped}};
+    say(options, "alpha wrap: %lld vertices, one closed surface%s (%.2f s)", (long long)surface.vertexCount(),
+        wrapped.dropped > 0 ? (" (" + std::to_string(wrapped.dropped) + " stray wrap pieces dropped)").c_str() : "",
+        timer.done("wrap"));
+  } else {
+    surface = std::move(pieces.mesh);
+  }
+
   TriangleMesh canonical;
   std::vector<int32_t> render_to_canonical;
-  const bool simplified = welded.mesh.vertexCount() > options.max_canonical_vertices;
-  if (simplified) {
-    canonical = detail::simplifyMesh(welded.mesh.vertices, welded.mesh.faces, options.max_canonical_vertices);
+  const bool simplified = surface.vertexCount() > options.max_canonical_vertices;
+  if (simplified) canonical = detail::simplifyMesh(surface.vertices, surface.faces, options.max_canonical_vertices);
+  else canonical = std::move(surface);
+  if (simplified || wrap || pieces.dropped > 0) {
+    // Every render vertex, of every piece and floater, to the nearest corner of its closest point.
     render_to_canonical = detail::closestSurfaceVertex(canonical.vertices, canonical.faces, render.vertices);
   } else {
-    canonical = std::move(welded.mesh);
     render_to_canonical = std::move(welded.source_to_welded);
   }
   const int64_t n = canonical.vertexCount();
@@ -274,9 +312,10 @@ PrepareReport prepareObject(const fs::path& scan, const fs::path& bundle_dir, co
     info["area_m2"] = surfaceArea(canonical.vertices, canonical.faces);
     info["cleanup"] = {{"welded_vertices", cleanup.welded_vertices}, {"degenerate_faces", cleanup.degenerate_faces},
                        {"duplicate_faces", cleanup.duplicate_faces}, {"unreferenced_vertices", cleanup.unreferenced_vertices},
-                       {"weld_tolerance_m", options.weld_tolerance * diagonal * frame.scale}};
+                       {"weld_tolerance_m", options.weld_tolerance * diagonal * frame.scale},
+                       {"floaters_dropped", pieces.dropped}, {"floater_area_fraction", pieces.dropped_area_fraction}};
     info["topology"] = topologyJson(topology);
-    info["canonical"] = {{"file", "canonical.ply"}, {"simplified", simplified}, {"max_vertices", options.max_canonical_vertices},
+    info["canonical"] = {{"file", "canonical.ply"}, {"wrap", wrap_json}, {"simplified", simplified}, {"max_vertices", options.max_canonical_vertices},
                          {"topology", topologyJson(analyzeTopology(n, canonical.faces))}};
     info["render"] = detail::renderJson(render);
     info["lbo"] = {{"basis", "lbo_basis.npy"}, {"eigenvalues", "lbo_eigenvalues.npy"}, {"mass", "lbo_mass.npy"}, {"k", k},

@@ -29,6 +29,19 @@ Eigen::Vector3d areaCentroid(const Vertices& v, const Faces& f);
 // The input may be non-manifold: CGAL's polygon-soup repair makes it a valid surface first.
 TriangleMesh simplifyMesh(const Vertices& v, const Faces& f, int64_t target_vertices);
 
+// Components whose area is under `min_area_fraction` of the largest one's are dropped.
+struct ComponentFilter {
+  TriangleMesh mesh;                  // positions and faces of the components kept
+  int kept = 0, dropped = 0;
+  double dropped_area_fraction = 0;   // of the whole surface
+};
+ComponentFilter dropSmallComponents(const TriangleMesh& mesh, double min_area_fraction);
+
+// CGAL's 3D alpha wrapping of the triangles (any soup: several pieces, intersecting, open or
+// non-manifold): a watertight, 2-manifold, self-intersection-free surface about `offset` outside
+// the input, which no ball of radius `alpha` can cross. Honours SIGINT/SIGTERM.
+TriangleMesh alphaWrap(const Vertices& v, const Faces& f, double alpha, double offset);
+
 // For each query point: the corner nearest to its closest point on the mesh surface.
 std::vector<int32_t> closestSurfaceVertex(const Vertices& mesh_vertices, const Faces& mesh_faces, const Vertices& queries);
 

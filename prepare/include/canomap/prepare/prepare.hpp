@@ -3,7 +3,7 @@
 //   OBJ/object.json              what was made, from what, with sizes and checksums
 //   OBJ/render/mesh.ply          the full-resolution mesh for rendering (UVs, colours, materials)
 //   OBJ/render/texture_*.png|jpg its textures
-//   OBJ/canonical.ply            welded (and simplified) mesh: canonical vertex identity
+//   OBJ/canonical.ply            welded (or alpha-wrapped) and simplified mesh: canonical vertex identity
 //   OBJ/render_to_canonical.npy  [R] int32: each render vertex's canonical vertex
 //   OBJ/lbo_basis.npy            [N, K] float32, M-orthonormal Laplace-Beltrami eigenfunctions
 //   OBJ/lbo_eigenvalues.npy      [K] float32, ascending (1/m^2)
@@ -30,6 +30,13 @@ enum class FrameMode {
   Keep  // keep the scan's own frame and origin
 };
 
+// When the canonical surface is CGAL's alpha wrap of the model instead of the welded mesh.
+enum class WrapMode {
+  Auto,    // when the model is several pieces (after dropping floaters) or has non-manifold edges
+  Always,  // also closes the holes of a one-piece model (a scan's open bottom)
+  Never    // today's welded mesh whatever it is (several pieces: infinite geodesics between them)
+};
+
 struct PrepareOptions {
   std::string name;                       // object name; default: the scan's file stem
   std::string units = "m";                // units of the scan: m, cm or mm
@@ -41,6 +48,10 @@ struct PrepareOptions {
   bool symmetry = true;
   int symmetry_axis = -1;                 // -1: best of x, y, z
   double weld_tolerance = 1e-6;           // relative to the bounding-box diagonal
+  double min_component_area = 1e-3;       // pieces with less area than this fraction of the largest are dropped
+  WrapMode wrap = WrapMode::Auto;
+  double wrap_alpha = 0.01;               // wrap: ball radius, fraction of the bounding-box diagonal (gaps narrower close)
+  double wrap_offset = 0.001;             // wrap: distance outside the model, fraction of the bounding-box diagonal
   int threads = 0;                        // 0: all cores
   bool resume = false;                    // continue an interrupted run from OBJ.partial/
   bool overwrite = false;                 // replace an existing bundle
