@@ -44,11 +44,14 @@ int main(int argc, char** argv) {
   t = Clock::now();
   canomap::cleanScan(scan, 1e-6);
   canomap::WeldedMesh welded = canomap::weldVertices(scan, 1e-6 * canomap::boundingBoxDiagonal(scan.vertices));
-  canomap::TriangleMesh mesh = welded.mesh.vertexCount() > max_vertices
-                                   ? canomap::detail::simplifyMesh(welded.mesh.vertices, welded.mesh.faces, max_vertices)
-                                   : welded.mesh;
-  // Metres, diameter 0.3, as prepare --diameter 0.3 would make it.
-  mesh.vertices *= 0.3 / canomap::vertexDiameter(mesh.vertices);
+  // Metres, diameter 0.3, as prepare --diameter 0.3 would make it; then the canonical surface as
+  // prepare makes it (floaters dropped, alpha wrap of a model in several pieces, simplification).
+  welded.mesh.vertices *= 0.3 / canomap::vertexDiameter(welded.mesh.vertices);
+  canomap::PrepareOptions prepare_options;
+  prepare_options.max_canonical_vertices = max_vertices;
+  const canomap::TopologyReport topology = canomap::analyzeTopology(welded.mesh.vertexCount(), welded.mesh.faces);
+  canomap::TriangleMesh mesh =
+      canomap::detail::canonicalSurface(welded.mesh, topology, canomap::boundingBoxDiagonal(welded.mesh.vertices), prepare_options, argv[1]).mesh;
   const double t_clean = since(t);
   const int64_t n = mesh.vertexCount();
 

@@ -144,45 +144,26 @@ PrepareReport prepareObject(const fs::path& scan, const fs::path& bundle_dir, co
     report.warnings.push_back(std::to_string(topology.non_manifold_edges) + " non-manifold edges (kept; they are never flipped)");
 
   // --- canonical surface: one connected piece whatever the model is made of ---
-  const double canonical_diagonal = diagonal * frame.scale;
-  detail::ComponentFilter pieces = detail::dropSmallComponents(welded.mesh, options.min_component_area);
-  if (pieces.dropped > 0)
-    say(options, "dropped %d floater(s) under %.2g of the largest piece's area (%.3g%% of the surface)", pieces.dropped,
-        options.min_component_area, 100 * pieces.dropped_area_fraction);
-  const bool wrap = options.wrap == WrapMode::Always ||
-                    (options.wrap == WrapMode::Auto && (pieces.kept > 1 || topology.non_manifold_edges > 0));
-  if (pieces.kept > 1 && !wrap)
-    report.warnings.push_back(std::to_string(pieces.kept) + " components: geodesics between them are infinite (--wrap never)");
+  const detail::CanonicalSurface surface = detail::canonicalSurface(welded.mesh, topology, diagonal * frame.scale, options, scan);
+  if (surface.floaters_dropped > 0)
+    say(options, "dropped %d floater(s) under %.2g of the largest piece's area (%.3g%% of the surface)", surface.floaters_dropped,
+        options.min_component_area, 100 * surface.floater_area_fraction);
+  if (surface.pieces > 1 && !surface.wrapped)
+    report.warnings.push_back(std::to_string(surface.pieces) + " components: geodesics between them are infinite (--wrap never)");
   json wrap_json = nullptr;
-  TriangleMesh surface;
-  if (wrap) {
-    const double alpha = options.wrap_alpha * canonical_diagonal, offset = options.wrap_offset * canonical_diagonal;
-    say(options, "alpha wrap of %d piece(s)%s: alpha %.3g m, offset %.3g m ...", pieces.kept,
-        topology.non_manifold_edges > 0 ? " with non-manifold edges" : "", alpha, offset);
-    surface = detail::alphaWrap(pieces.mesh.vertices, pieces.mesh.faces, alpha, offset);
-    // Pieces more than about alpha apart get wraps of their own: keep the main one, refuse a
-    // model whose separate pieces are not small.
-    detail::ComponentFilter wrapped = detail::dropSmallComponents(surface, 0.01);
-    if (wrapped.kept > 1)
-      throw InputError(scan, "--wrap-alpha",
-                       "the model's pieces are farther apart than the wrap's alpha (" + std::to_string(wrapped.kept) +
-                           " separate wraps): raise --wrap-alpha, or prepare the pieces as separate objects");
-    surface = std::move(wrapped.mesh);
-    wrap_json = {{"alpha_m", alpha}, {"offset_m", offset}, {"pieces", pieces.kept}, {"vertices", surface.vertexCount()},
-                 {"stray_wraps_dropped", wrapped.dropped}};
-    say(options, "alpha wrap: %lld vertices, one closed surface%s (%.2f s)", (long long)surface.vertexCount(),
-        wrapped.dropped > 0 ? (" (" + std::to_string(wrapped.dropped) + " stray wrap pieces dropped)").c_str() : "",
-        timer.done("wrap"));
-  } else {
-    surface = std::move(pieces.mesh);
+  if (surface.wrapped) {
+    wrap_json = {{"alpha_m", surface.wrap_alpha_m}, {"offset_m", surface.wrap_offset_m}, {"pieces", surface.pieces},
+                 {"vertices", surface.wrap_vertices}, {"stray_wraps_dropped", surface.stray_wraps_dropped}};
+    say(options, "alpha wrap of %d piece(s)%s, alpha %.3g m, offset %.3g m: %lld vertices, one closed surface (%.2f s)", surface.pieces,
+        topology.non_manifold_edges > 0 ? " with non-manifold edges" : "", surface.wrap_alpha_m, surface.wrap_offset_m,
+        (long long)surface.wrap_vertices, surface.wrap_seconds);
+    if (surface.stray_wraps_dropped > 0)
+      report.warnings.push_back(std::to_string(surface.stray_wraps_dropped) + " small piece(s) farther than alpha from the rest dropped");
   }
-
-  TriangleMesh canonical;
+  TriangleMesh canonical = surface.mesh;
+  const bool simplified = surface.simplified;
   std::vector<int32_t> render_to_canonical;
-  const bool simplified = surface.vertexCount() > options.max_canonical_vertices;
-  if (simplified) canonical = detail::simplifyMesh(surface.vertices, surface.faces, options.max_canonical_vertices);
-  else canonical = std::move(surface);
-  if (simplified || wrap || pieces.dropped > 0) {
+  if (simplified || surface.wrapped || surface.floaters_dropped > 0) {
     // Every render vertex, of every piece and floater, to the nearest corner of its closest point.
     render_to_canonical = detail::closestSurfaceVertex(canonical.vertices, canonical.faces, render.vertices);
   } else {
@@ -210,7 +191,7 @@ PrepareReport prepareObject(const fs::path& scan, const fs::path& bundle_dir, co
     report.warnings.push_back(why);
   }
   say(options, "canonical mesh: %lld vertices, %lld faces%s, diameter %.4f m (%.2f s)", (long long)n, (long long)canonical.faceCount(),
-      simplified ? " (simplified)" : "", report.diameter_m, timer.done("simplify"));
+      simplified ? " (simplified)" : "", report.diameter_m, timer.done(surface.wrapped ? "wrap, simplify" : "simplify"));
 
   // --- the partial bundle: meshes first ---
   const std::string signature = resumeSignature(scan_sha, options);
@@ -313,7 +294,7 @@ PrepareReport prepareObject(const fs::path& scan, const fs::path& bundle_dir, co
     info["cleanup"] = {{"welded_vertices", cleanup.welded_vertices}, {"degenerate_faces", cleanup.degenerate_faces},
                        {"duplicate_faces", cleanup.duplicate_faces}, {"unreferenced_vertices", cleanup.unreferenced_vertices},
                        {"weld_tolerance_m", options.weld_tolerance * diagonal * frame.scale},
-                       {"floaters_dropped", pieces.dropped}, {"floater_area_fraction", pieces.dropped_area_fraction}};
+                       {"floaters_dropped", surface.floaters_dropped}, {"floater_area_fraction", surface.floater_area_fraction}};
     info["topology"] = topologyJson(topology);
     info["canonical"] = {{"file", "canonical.ply"}, {"wrap", wrap_json}, {"simplified", simplified}, {"max_vertices", options.max_canonical_vertices},
                          {"topology", topologyJson(analyzeTopology(n, canonical.faces))}};

@@ -5,6 +5,7 @@
 #include <filesystem>
 #include <vector>
 
+#include "canomap/prepare/mesh_cleanup.hpp"
 #include "canomap/prepare/prepare.hpp"
 #include "canomap/core/mesh.hpp"
 
@@ -41,6 +42,22 @@ ComponentFilter dropSmallComponents(const TriangleMesh& mesh, double min_area_fr
 // non-manifold): a watertight, 2-manifold, self-intersection-free surface about `offset` outside
 // the input, which no ball of radius `alpha` can cross. Honours SIGINT/SIGTERM.
 TriangleMesh alphaWrap(const Vertices& v, const Faces& f, double alpha, double offset);
+
+// The surface the canonical vertices live on, from the welded scan (canonical frame, metres):
+// floaters dropped, CGAL's alpha wrap when the options and the topology ask for it (InputError
+// naming --wrap-alpha when the pieces are too far apart), simplified to the vertex budget.
+struct CanonicalSurface {
+  TriangleMesh mesh;  // positions and faces
+  bool wrapped = false, simplified = false;
+  int pieces = 0;  // after dropping floaters
+  int floaters_dropped = 0;
+  double floater_area_fraction = 0;
+  double wrap_alpha_m = 0, wrap_offset_m = 0, wrap_seconds = 0;
+  int64_t wrap_vertices = 0;  // before simplification
+  int stray_wraps_dropped = 0;
+};
+CanonicalSurface canonicalSurface(const TriangleMesh& welded, const TopologyReport& topology, double diagonal_m,
+                                  const PrepareOptions& options, const std::filesystem::path& scan);
 
 // For each query point: the corner nearest to its closest point on the mesh surface.
 std::vector<int32_t> closestSurfaceVertex(const Vertices& mesh_vertices, const Faces& mesh_faces, const Vertices& queries);

@@ -5,6 +5,7 @@
 #include <CGAL/alpha_wrap_3.h>
 
 #include <algorithm>
+#include <chrono>
 #include <array>
 #include <vector>
 
@@ -106,6 +107,40 @@ TriangleMesh alphaWrap(const Vertices& v, const Faces& f, double alpha, double o
     for (auto vd : CGAL::vertices_around_face(wrap.halfedge(fd), wrap)) out.faces(row, k++) = static_cast<int32_t>(vd.idx());
     ++row;
   }
+  return out;
+}
+
+CanonicalSurface canonicalSurface(const TriangleMesh& welded, const TopologyReport& topology, double diagonal_m,
+                                  const PrepareOptions& options, const std::filesystem::path& scan) {
+  CanonicalSurface out;
+  ComponentFilter pieces = dropSmallComponents(welded, options.min_component_area);
+  out.pieces = pieces.kept;
+  out.floaters_dropped = pieces.dropped;
+  out.floater_area_fraction = pieces.dropped_area_fraction;
+  out.wrapped = options.wrap == WrapMode::Always ||
+                (options.wrap == WrapMode::Auto && (pieces.kept > 1 || topology.non_manifold_edges > 0));
+  TriangleMesh surface;
+  if (out.wrapped) {
+    const auto start = std::chrono::steady_clock::now();
+    out.wrap_alpha_m = options.wrap_alpha * diagonal_m;
+    out.wrap_offset_m = options.wrap_offset * diagonal_m;
+    surface = alphaWrap(pieces.mesh.vertices, pieces.mesh.faces, out.wrap_alpha_m, out.wrap_offset_m);
+    // Pieces more than about alpha apart get wraps of their own: keep the main one, refuse a
+    // model whose separate pieces are not small.
+    ComponentFilter wraps = dropSmallComponents(surface, 0.01);
+    if (wraps.kept > 1)
+      throw InputError(scan, "--wrap-alpha",
+                       "the model's pieces are farther apart than the wrap's alpha (" + std::to_string(wraps.kept) +
+                           " separate wraps): raise --wrap-alpha, or prepare the pieces as separate objects");
+    surface = std::move(wraps.mesh);
+    out.stray_wraps_dropped = wraps.dropped;
+    out.wrap_vertices = surface.vertexCount();
+    out.wrap_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  } else {
+    surface = std::move(pieces.mesh);
+  }
+  out.simplified = surface.vertexCount() > options.max_canonical_vertices;
+  out.mesh = out.simplified ? simplifyMesh(surface.vertices, surface.faces, options.max_canonical_vertices) : std::move(surface);
   return out;
 }
 
