@@ -61,8 +61,9 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(0.0, 0.01))->capture_default_str();
   prepare->add_option("--wrap", wrap, "Canonical surface = CGAL's alpha wrap of the model: auto (several pieces or non-manifold), always (also closes holes), never")
       ->check(CLI::IsMember({"auto", "always", "never"}))->capture_default_str();
-  prepare->add_option("--wrap-alpha", prep.wrap_alpha, "Wrap ball radius, fraction of the bounding-box diagonal (narrower gaps close)")
-      ->check(CLI::Range(1e-4, 0.5))->capture_default_str();
+  prepare->add_option("--wrap-alpha", prep.wrap_alpha,
+                      "Wrap ball radius, fraction of the bounding-box diagonal (narrower gaps close; 0: a wrap of about --vertices vertices)")
+      ->check(CLI::Range(0.0, 0.5))->capture_default_str();
   prepare->add_option("--wrap-offset", prep.wrap_offset, "Wrap distance outside the model, fraction of the bounding-box diagonal")
       ->check(CLI::Range(1e-5, 0.1))->capture_default_str();
   prepare->add_option("--min-component-area", prep.min_component_area, "Drop pieces with less area than this fraction of the largest piece's")

@@ -44,6 +44,10 @@ canomap_unit_test(core_tests core/npy_test.cpp core/mesh_io_test.cpp core/files_
 canomap_unit_test(prepare_unit_tests prepare/mesh_cleanup_test.cpp prepare/laplacian_test.cpp prepare/symmetry_test.cpp)
 canomap_accuracy_test(prepare_accuracy_tests prepare/sphere_test.cpp prepare/armadillo_test.cpp prepare/wrap_test.cpp)
 canomap_unit_test(annotator_unit_tests annotator/raycast_test.cpp)
+# The corpus of real meshes (issue 17): label "corpus", a few minutes on 2 cores.
+add_executable(prepare_corpus_tests prepare/corpus_test.cpp)
+target_link_libraries(prepare_corpus_tests PRIVATE canomap_test_support canomap_prepare canomap_core)
+gtest_discover_tests(prepare_corpus_tests PROPERTIES LABELS corpus DISCOVERY_TIMEOUT 60)
 
 # Whole-CLI tests: a real prepare, its bundle read by NumPy, and bad inputs.
 add_test(NAME cli.bad_inputs COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/bad_inputs.sh $<TARGET_FILE:canomap> ${CMAKE_BINARY_DIR}/test-scratch/bad_inputs)

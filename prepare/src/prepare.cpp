@@ -43,7 +43,7 @@ void validate(const PrepareOptions& o) {
   if (o.weld_tolerance < 0 || o.weld_tolerance > 0.01) throw InputError("", "--weld-tolerance", "must be in [0, 0.01]");
   if (o.heat.time_factor <= 0) throw InputError("", "--heat-time", "must be positive");
   if (!(o.min_component_area >= 0 && o.min_component_area < 1)) throw InputError("", "--min-component-area", "must be in [0, 1)");
-  if (!(o.wrap_alpha > 0 && o.wrap_alpha <= 0.5)) throw InputError("", "--wrap-alpha", "must be in (0, 0.5]");
+  if (!(o.wrap_alpha >= 0 && o.wrap_alpha <= 0.5)) throw InputError("", "--wrap-alpha", "must be in [0, 0.5]");
   if (!(o.wrap_offset > 0 && o.wrap_offset <= 0.1)) throw InputError("", "--wrap-offset", "must be in (0, 0.1]");
 }
 
@@ -107,7 +107,28 @@ std::string resumeSignature(const std::string& scan_sha, const PrepareOptions& o
 
 }  // namespace
 
+namespace {
+PrepareReport prepareScan(const fs::path& scan, const fs::path& bundle_dir, const PrepareOptions& options);
+}  // namespace
+
 PrepareReport prepareObject(const fs::path& scan, const fs::path& bundle_dir, const PrepareOptions& options) {
+  // Failures inside a step (the solver, CGAL's preconditions) are reported against the scan
+  // that caused them, so that a batch of many scans says which one failed.
+  try {
+    return prepareScan(scan, bundle_dir, options);
+  } catch (const InputError&) {
+    throw;
+  } catch (const Interrupted&) {
+    throw;
+  } catch (const std::exception& e) {
+    std::string what = e.what();
+    for (char& c : what) if (c == '\n') c = ' ';  // one line
+    throw InputError(scan, "", what);
+  }
+}
+
+namespace {
+PrepareReport prepareScan(const fs::path& scan, const fs::path& bundle_dir, const PrepareOptions& options) {
   validate(options);
   PrepareReport report;
   report.bundle = bundle_dir;
@@ -152,11 +173,19 @@ PrepareReport prepareObject(const fs::path& scan, const fs::path& bundle_dir, co
     report.warnings.push_back(std::to_string(surface.pieces) + " components: geodesics between them are infinite (--wrap never)");
   json wrap_json = nullptr;
   if (surface.wrapped) {
-    wrap_json = {{"alpha_m", surface.wrap_alpha_m}, {"offset_m", surface.wrap_offset_m}, {"pieces", surface.pieces},
-                 {"vertices", surface.wrap_vertices}, {"stray_wraps_dropped", surface.stray_wraps_dropped}};
-    say(options, "alpha wrap of %d piece(s)%s, alpha %.3g m, offset %.3g m: %lld vertices, one closed surface (%.2f s)", surface.pieces,
-        topology.non_manifold_edges > 0 ? " with non-manifold edges" : "", surface.wrap_alpha_m, surface.wrap_offset_m,
-        (long long)surface.wrap_vertices, surface.wrap_seconds);
+    wrap_json = {{"reason", surface.wrap_reason}, {"alpha_m", surface.wrap_alpha_m}, {"offset_m", surface.wrap_offset_m}, {"pieces", surface.pieces},
+                 {"vertices", surface.wrap_vertices}, {"stray_wraps_dropped", surface.stray_wraps_dropped},
+                 {"alpha_doublings", surface.wrap_alpha_doublings}};
+    say(options, "alpha wrap (%s), alpha %.3g m, offset %.3g m: %lld vertices, one closed surface (%.2f s)", surface.wrap_reason.c_str(),
+        surface.wrap_alpha_m, surface.wrap_offset_m, (long long)surface.wrap_vertices, surface.wrap_seconds);
+    if (surface.wrap_alpha_doublings > 0) {
+      char why[256];
+      std::snprintf(why, sizeof why,
+                    "the model's pieces are farther apart than the wrap's alpha: it grew to %.3g m (%.3g of the diagonal) to "
+                    "join them, and concavities narrower than that are closed",
+                    surface.wrap_alpha_m, surface.wrap_alpha_m / (diagonal * frame.scale));
+      report.warnings.push_back(why);
+    }
     if (surface.stray_wraps_dropped > 0)
       report.warnings.push_back(std::to_string(surface.stray_wraps_dropped) + " small piece(s) farther than alpha from the rest dropped");
   }
@@ -170,6 +199,8 @@ PrepareReport prepareObject(const fs::path& scan, const fs::path& bundle_dir, co
     render_to_canonical = std::move(welded.source_to_welded);
   }
   const int64_t n = canonical.vertexCount();
+  if (n < 4)  // what the bundle reader accepts: a lone triangle is no object
+    throw InputError(scan, "vertices", "the canonical mesh has " + std::to_string(n) + " vertices; an object needs at least 4");
   report.render_vertices = render.vertexCount();
   report.canonical_vertices = n;
   report.canonical_faces = canonical.faceCount();
@@ -328,5 +359,6 @@ PrepareReport prepareObject(const fs::path& scan, const fs::path& bundle_dir, co
   for (const auto& w : report.warnings) say(options, "warning: %s", w.c_str());
   return report;
 }
+}  // namespace
 
 }  // namespace canomap

@@ -44,17 +44,19 @@ ComponentFilter dropSmallComponents(const TriangleMesh& mesh, double min_area_fr
 TriangleMesh alphaWrap(const Vertices& v, const Faces& f, double alpha, double offset);
 
 // The surface the canonical vertices live on, from the welded scan (canonical frame, metres):
-// floaters dropped, CGAL's alpha wrap when the options and the topology ask for it (InputError
-// naming --wrap-alpha when the pieces are too far apart), simplified to the vertex budget.
+// floaters dropped, CGAL's alpha wrap when the options and the topology ask for it (its alpha
+// grown until the pieces join), simplified to the vertex budget.
 struct CanonicalSurface {
   TriangleMesh mesh;  // positions and faces
   bool wrapped = false, simplified = false;
+  std::string wrap_reason;  // why the surface is a wrap
   int pieces = 0;  // after dropping floaters
   int floaters_dropped = 0;
   double floater_area_fraction = 0;
   double wrap_alpha_m = 0, wrap_offset_m = 0, wrap_seconds = 0;
   int64_t wrap_vertices = 0;  // before simplification
   int stray_wraps_dropped = 0;
+  int wrap_alpha_doublings = 0;  // alpha grew from the option's value until the pieces joined
 };
 CanonicalSurface canonicalSurface(const TriangleMesh& welded, const TopologyReport& topology, double diagonal_m,
                                   const PrepareOptions& options, const std::filesystem::path& scan);

@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <array>
 #include <vector>
 
@@ -122,16 +123,28 @@ CanonicalSurface canonicalSurface(const TriangleMesh& welded, const TopologyRepo
   TriangleMesh surface;
   if (out.wrapped) {
     const auto start = std::chrono::steady_clock::now();
-    out.wrap_alpha_m = options.wrap_alpha * diagonal_m;
+    // alpha sets the wrap's resolution too (its triangles are about alpha across): by default
+    // the wrap gets about --vertices vertices (N = 0.7 area / alpha^2 on libcgal-demo's diplodocus
+    // at alpha from 0.35% to 1% of its diagonal), at most 1% of the diagonal.
+    const double area = surfaceArea(pieces.mesh.vertices, pieces.mesh.faces);
+    out.wrap_alpha_m = options.wrap_alpha > 0
+                           ? options.wrap_alpha * diagonal_m
+                           : std::min(0.01 * diagonal_m, std::sqrt(0.7 * area / double(options.max_canonical_vertices)));
     out.wrap_offset_m = options.wrap_offset * diagonal_m;
-    surface = alphaWrap(pieces.mesh.vertices, pieces.mesh.faces, out.wrap_alpha_m, out.wrap_offset_m);
-    // Pieces more than about alpha apart get wraps of their own: keep the main one, refuse a
-    // model whose separate pieces are not small.
-    ComponentFilter wraps = dropSmallComponents(surface, 0.01);
-    if (wraps.kept > 1)
-      throw InputError(scan, "--wrap-alpha",
-                       "the model's pieces are farther apart than the wrap's alpha (" + std::to_string(wraps.kept) +
-                           " separate wraps): raise --wrap-alpha, or prepare the pieces as separate objects");
+    // Pieces farther apart than about alpha get wraps of their own (two unlinked knots, a hat
+    // above a head): alpha doubles until one wrap holds them all, bridging the gaps; wraps of
+    // under 1% of the main one's area are dropped instead.
+    ComponentFilter wraps;
+    for (;;) {
+      surface = alphaWrap(pieces.mesh.vertices, pieces.mesh.faces, out.wrap_alpha_m, out.wrap_offset_m);
+      wraps = dropSmallComponents(surface, 0.01);
+      if (wraps.kept == 1) break;
+      if (out.wrap_alpha_m >= 0.5 * diagonal_m)
+        throw InputError(scan, "--wrap-alpha", "the model's pieces stay " + std::to_string(wraps.kept) +
+                                                   " separate wraps even at alpha = half its diagonal");
+      out.wrap_alpha_m = std::min(2 * out.wrap_alpha_m, 0.5 * diagonal_m);
+      ++out.wrap_alpha_doublings;
+    }
     surface = std::move(wraps.mesh);
     out.stray_wraps_dropped = wraps.dropped;
     out.wrap_vertices = surface.vertexCount();
@@ -141,6 +154,19 @@ CanonicalSurface canonicalSurface(const TriangleMesh& welded, const TopologyRepo
   }
   out.simplified = surface.vertexCount() > options.max_canonical_vertices;
   out.mesh = out.simplified ? simplifyMesh(surface.vertices, surface.faces, options.max_canonical_vertices) : std::move(surface);
+  // Pieces joined only at single vertices (Blender's Suzanne: eyes touching the head at a
+  // point) count as one component above, but simplification splits such vertices apart.
+  if (!out.wrapped && options.wrap == WrapMode::Auto && connectedComponents(out.mesh.vertexCount(), out.mesh.faces).count > 1) {
+    PrepareOptions wrap_it = options;
+    wrap_it.wrap = WrapMode::Always;
+    CanonicalSurface wrapped = canonicalSurface(welded, topology, diagonal_m, wrap_it, scan);
+    wrapped.wrap_reason = "pieces that meet only at single vertices";
+    return wrapped;
+  }
+  if (out.wrapped)
+    out.wrap_reason = options.wrap == WrapMode::Always ? "--wrap always"
+                      : pieces.kept > 1                ? std::to_string(pieces.kept) + " pieces"
+                                                       : "non-manifold edges";
   return out;
 }
 

@@ -39,24 +39,35 @@ done
 "$CANOMAP" info "$DIR/interrupted" --verify > /dev/null || fail "resumed bundle does not verify"
 echo "resumed bundle is identical to a fresh run"
 
-# One SIGTERM (as timeout, Slurm and Kubernetes send it) in the middle of the eigensolve stops
-# prepare within seconds, with exit status 130 and no bundle (the full-size armadillo: K = 256
-# on 25K vertices takes seconds; the Laplacian line is printed just before it starts).
-"$CANOMAP" prepare "$SCAN" -o "$DIR/termed" -j 1 2> "$DIR/term.log" &
-pid=$!
-for _ in $(seq 1 600); do
-  grep -q "Laplacian:" "$DIR/term.log" 2>/dev/null && break
-  sleep 0.05
-done
-grep -q "Laplacian-Beltrami" "$DIR/term.log" && fail "the eigensolve ended before the signal: nothing was tested"
-sleep 0.5
-start=$(date +%s%N)
-kill -TERM $pid
-wait $pid
-rc=$?
-took_ms=$(( ($(date +%s%N) - start) / 1000000 ))
-[ $rc -eq 130 ] || fail "SIGTERM mid-eigensolve: exit $rc, not 130: $(tail -3 "$DIR/term.log")"
-grep -q "Laplacian-Beltrami" "$DIR/term.log" && fail "the eigensolve ran to its end after SIGTERM"
-[ ! -e "$DIR/termed" ] || fail "a terminated run left a bundle"
-[ "$took_ms" -lt 5000 ] || fail "SIGTERM took $took_ms ms to stop prepare"
-echo "SIGTERM mid-eigensolve stopped prepare in $took_ms ms"
+# One SIGTERM (as timeout, Slurm and Kubernetes send it) in the middle of a long step stops
+# prepare within seconds, with exit status 130 and no bundle.
+term_mid_step() {  # LABEL STARTED_PATTERN FINISHED_PATTERN DELAY_S OUT PREPARE_ARGS...
+  local label=$1 started=$2 finished=$3 delay=$4 out=$5
+  shift 5
+  "$CANOMAP" prepare "$@" -o "$out" -j 1 2> "$out.log" &
+  local pid=$!
+  for _ in $(seq 1 600); do
+    grep -q "$started" "$out.log" 2>/dev/null && break
+    sleep 0.05
+  done
+  sleep "$delay"
+  grep -q "$finished" "$out.log" && fail "the $label ended before the signal: nothing was tested"
+  local start
+  start=$(date +%s%N)
+  kill -TERM $pid
+  wait $pid
+  local rc=$?
+  local took_ms=$(( ($(date +%s%N) - start) / 1000000 ))
+  [ $rc -eq 130 ] || fail "SIGTERM mid-$label: exit $rc, not 130: $(tail -3 "$out.log")"
+  grep -q "$finished" "$out.log" && fail "the $label ran to its end after SIGTERM"
+  [ ! -e "$out" ] || fail "a terminated run left a bundle"
+  [ "$took_ms" -lt 5000 ] || fail "SIGTERM took $took_ms ms to stop the $label"
+  echo "SIGTERM mid-$label stopped prepare in $took_ms ms"
+}
+# The full-size armadillo: K = 256 on 25K vertices takes seconds; the Laplacian line is printed
+# just before the eigensolve starts.
+term_mid_step eigensolve "Laplacian:" "Laplacian-Beltrami" 0.5 "$DIR/termed" "$SCAN"
+# assimp's 18-piece spider at the default size: the wrap takes 10-20 s; the topology line is
+# printed just before it starts, and the wrap comes before any partial bundle exists.
+term_mid_step wrap "topology:" "alpha wrap" 1 "$DIR/termed_wrap" /usr/share/assimp/models/OBJ/spider.obj --diameter 0.3
+[ ! -e "$DIR/termed_wrap.partial" ] || fail "a wrap stopped by SIGTERM left a partial bundle"

@@ -67,11 +67,8 @@ GeodesicCheck compareWithExact(const ObjectBundle& bundle, int sources) {
   const auto geodesics = bundle.geodesics();
   const int64_t n = mesh.vertexCount();
   GeodesicCheck check;
+  check.infinite = test::infiniteGeodesics(bundle.dir());  // every pair finite
   std::vector<float> row(static_cast<size_t>(n));
-  for (int32_t a = 0; a < n; ++a) {  // every pair finite
-    geodesics->row(a, row.data());
-    for (float x : row) check.infinite += !std::isfinite(x);
-  }
   SurfaceMesh sm;
   std::vector<SurfaceMesh::Vertex_index> v;
   for (Eigen::Index i = 0; i < n; ++i) v.push_back(sm.add_vertex({mesh.vertices(i, 0), mesh.vertices(i, 1), mesh.vertices(i, 2)}));
@@ -136,6 +133,7 @@ TEST(Wrap, SpiderPiecesBecomeOneSurfaceEveryRenderVertexMapsNearby) {
   const auto dir = test::scratchDir("wrap_spider");
   PrepareOptions o = quickOptions();
   o.target_diameter_m = 0.3;
+  o.max_canonical_vertices = 5000;
   prepareObject(test::assimpModelDir() / "OBJ" / "spider.obj", dir / "bundle", o);
   const ObjectBundle bundle = ObjectBundle::open(dir / "bundle", true);
   EXPECT_EQ(bundle.info()["topology"]["components"].get<int>(), 18);
@@ -176,7 +174,7 @@ TEST(Wrap, OnePieceMeshKeepsItsOwnSurfaceByDefault) {
   EXPECT_EQ(a.info()["files"], b.info()["files"]);  // byte-identical arrays (checksums)
 }
 
-TEST(Wrap, FloatersAreDroppedAndFarApartPiecesRefused) {
+TEST(Wrap, FloatersAreDroppedAndFarApartPiecesBridged) {
   const auto dir = test::scratchDir("wrap_floaters");
   // A sphere and a speck 0.02% of its area, far away: the speck goes, the sphere keeps its mesh.
   TriangleMesh model = twoSpheres(0.1, 0.5, 3);
@@ -190,16 +188,18 @@ TEST(Wrap, FloatersAreDroppedAndFarApartPiecesRefused) {
   EXPECT_EQ(speck.info()["cleanup"]["floaters_dropped"].get<int>(), 1);
   EXPECT_TRUE(speck.info()["canonical"]["wrap"].is_null());
   EXPECT_EQ(speck.vertexCount(), half);
-  // Two equal spheres far apart cannot be one surface: one clear error, nothing written.
-  writeOff(dir / "apart.off", twoSpheres(0.1, 0.5, 3));
-  try {
-    prepareObject(dir / "apart.off", dir / "apart", quickOptions());
-    ADD_FAILURE() << "two separate spheres were accepted";
-  } catch (const InputError& e) {
-    EXPECT_NE(std::string(e.what()).find("--wrap-alpha"), std::string::npos) << e.what();
-  }
-  EXPECT_FALSE(std::filesystem::exists(dir / "apart"));
-  EXPECT_FALSE(std::filesystem::exists(dir / "apart.partial"));
+  // Two equal spheres far apart: alpha grows until one wrap holds both (bridged), and says so.
+  writeOff(dir / "apart.off", twoSpheres(0.1, 0.3, 3));
+  PrepareOptions o = quickOptions();
+  o.max_canonical_vertices = 1500;
+  const PrepareReport report = prepareObject(dir / "apart.off", dir / "apart", o);
+  const ObjectBundle apart = ObjectBundle::open(dir / "apart");
+  EXPECT_GT(apart.info()["canonical"]["wrap"]["alpha_doublings"].get<int>(), 0);
+  EXPECT_TRUE(std::any_of(report.warnings.begin(), report.warnings.end(),
+                          [](const std::string& w) { return w.find("it grew") != std::string::npos; }));
+  const TriangleMesh mesh = apart.canonicalMesh();
+  EXPECT_EQ(analyzeTopology(mesh.vertexCount(), mesh.faces).components, 1);
+  EXPECT_TRUE(std::isfinite(apart.geodesics()->at(0, int32_t(mesh.vertexCount() - 1))));
 }
 
 }  // namespace

@@ -1,10 +1,25 @@
 #include "test_meshes.hpp"
 
+#include "canomap/core/bundle.hpp"
+
+#include <algorithm>
+#include <cmath>
 #include <map>
 #include <utility>
 #include <vector>
 
 namespace canomap::test {
+
+int64_t infiniteGeodesics(const std::filesystem::path& bundle_dir) {
+  const auto geodesics = ObjectBundle::open(bundle_dir).geodesics();
+  std::vector<float> row(static_cast<size_t>(geodesics->size()));
+  int64_t infinite = 0;
+  for (int32_t a = 0; a < geodesics->size(); ++a) {
+    geodesics->row(a, row.data());
+    infinite += std::count_if(row.begin(), row.end(), [](float x) { return !std::isfinite(x); });
+  }
+  return infinite;
+}
 
 TriangleMesh icosphere(int level, double radius) {
   const double t = (1.0 + std::sqrt(5.0)) / 2.0;

@@ -1,6 +1,7 @@
 // Meshes for tests: analytic shapes we generate, and real meshes that Debian packages ship.
 #pragma once
 
+#include <cstdint>
 #include <filesystem>
 #include <string>
 
@@ -18,6 +19,9 @@ std::filesystem::path cgalMeshDir();
 std::filesystem::path assimpModelDir();
 // The canomap executable built with the tests.
 std::filesystem::path canomapExecutable();
+
+// How many entries of the bundle's geodesics.npy (all N x N) are not finite.
+int64_t infiniteGeodesics(const std::filesystem::path& bundle_dir);
 
 // A fresh empty folder under the build tree for one test.
 std::filesystem::path scratchDir(const std::string& name);

@@ -50,7 +50,8 @@ struct PrepareOptions {
   double weld_tolerance = 1e-6;           // relative to the bounding-box diagonal
   double min_component_area = 1e-3;       // pieces with less area than this fraction of the largest are dropped
   WrapMode wrap = WrapMode::Auto;
-  double wrap_alpha = 0.01;               // wrap: ball radius, fraction of the bounding-box diagonal (gaps narrower close)
+  double wrap_alpha = 0;                  // wrap: ball radius, fraction of the bounding-box diagonal (narrower gaps close);
+                                          // 0: a wrap of about max_canonical_vertices vertices, alpha at most 1%
   double wrap_offset = 0.001;             // wrap: distance outside the model, fraction of the bounding-box diagonal
   int threads = 0;                        // 0: all cores
   bool resume = false;                    // continue an interrupted run from OBJ.partial/
