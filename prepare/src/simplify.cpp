@@ -10,14 +10,15 @@
 #include <CGAL/Surface_mesh_simplification/edge_collapse.h>
 
 #include "canomap/core/error.hpp"
+#include "cgal_mesh.hpp"
 #include "steps.hpp"
 
 namespace canomap::detail {
 
 namespace {
-using Kernel = CGAL::Exact_predicates_inexact_constructions_kernel;
-using Point = Kernel::Point_3;
-using SurfaceMesh = CGAL::Surface_mesh<Point>;
+using Kernel = CgalKernel;
+using Point = CgalPoint;
+using SurfaceMesh = CgalSurfaceMesh;
 namespace PMP = CGAL::Polygon_mesh_processing;
 namespace SMS = CGAL::Surface_mesh_simplification;
 
@@ -33,40 +34,18 @@ struct VertexCountStop {
 }  // namespace
 
 TriangleMesh simplifyMesh(const Vertices& v, const Faces& f, int64_t target_vertices) {
-  std::vector<Point> points;
-  points.reserve(v.rows());
-  for (Eigen::Index i = 0; i < v.rows(); ++i) points.emplace_back(v(i, 0), v(i, 1), v(i, 2));
-  std::vector<std::array<std::size_t, 3>> polygons(f.rows());
-  for (Eigen::Index i = 0; i < f.rows(); ++i) polygons[i] = {std::size_t(f(i, 0)), std::size_t(f(i, 1)), std::size_t(f(i, 2))};
-  PMP::repair_polygon_soup(points, polygons);
-  PMP::orient_polygon_soup(points, polygons);  // splits non-manifold vertices where needed
+  CgalSoup soup = toCgalSoup(v, f);
+  PMP::repair_polygon_soup(soup.points, soup.triangles);
+  PMP::orient_polygon_soup(soup.points, soup.triangles);  // splits non-manifold vertices where needed
   SurfaceMesh mesh;
-  PMP::polygon_soup_to_polygon_mesh(points, polygons, mesh);
+  PMP::polygon_soup_to_polygon_mesh(soup.points, soup.triangles, mesh);
   if (mesh.number_of_faces() == 0) throw Error("simplification: CGAL could not build a surface from the mesh");
 
   SMS::GarlandHeckbert_plane_policies<SurfaceMesh, Kernel> policies(mesh);
   VertexCountStop stop{&mesh, static_cast<std::size_t>(target_vertices)};
   SMS::edge_collapse(mesh, stop, CGAL::parameters::get_cost(policies.get_cost()).get_placement(policies.get_placement()));
   mesh.collect_garbage();
-
-  TriangleMesh out;
-  out.vertices.resize(mesh.number_of_vertices(), 3);
-  for (auto vd : mesh.vertices()) {
-    const Point& p = mesh.point(vd);
-    out.vertices.row(vd.idx()) << p.x(), p.y(), p.z();
-  }
-  out.faces.resize(mesh.number_of_faces(), 3);
-  Eigen::Index row = 0;
-  for (auto fd : mesh.faces()) {
-    int c = 0;
-    for (auto vd : CGAL::vertices_around_face(mesh.halfedge(fd), mesh)) {
-      if (c < 3) out.faces(row, c) = static_cast<int32_t>(vd.idx());
-      ++c;
-    }
-    if (c != 3) throw Error("simplification produced a non-triangle face");
-    ++row;
-  }
-  return out;
+  return fromCgalSurfaceMesh(mesh, "simplification");
 }
 
 std::vector<int32_t> closestSurfaceVertex(const Vertices& mv, const Faces& mf, const Vertices& queries) {

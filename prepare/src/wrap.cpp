@@ -1,27 +1,21 @@
 // One connected surface for models made of several meshes: CGAL's 3D alpha wrapping, and the
 // component bookkeeping around it (floaters dropped before, stray wrap pieces after).
-#include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
-#include <CGAL/Surface_mesh.h>
 #include <CGAL/alpha_wrap_3.h>
 
 #include <algorithm>
 #include <chrono>
 #include <cmath>
-#include <array>
 #include <vector>
 
 #include "canomap/core/error.hpp"
 #include "canomap/core/progress.hpp"
 #include "canomap/prepare/laplacian.hpp"
+#include "cgal_mesh.hpp"
 #include "steps.hpp"
 
 namespace canomap::detail {
 
 namespace {
-using Kernel = CGAL::Exact_predicates_inexact_constructions_kernel;
-using Point = Kernel::Point_3;
-using SurfaceMesh = CGAL::Surface_mesh<Point>;
-
 // CGAL's wrapper has no interrupt of its own: its visitor is called before every facet it treats
 // (thousands per second), so SIGINT/SIGTERM stop the wrap there.
 struct InterruptibleVisitor : CGAL::Alpha_wraps_3::internal::Wrapping_default_visitor {
@@ -41,22 +35,19 @@ std::vector<double> componentAreas(const Vertices& v, const Faces& f, const Comp
   return area;
 }
 
-// Keeps the faces of the components `keep` says, and only their vertices.
+// Positions and faces of the components `keep` says, and only their vertices.
 TriangleMesh keepComponents(const TriangleMesh& mesh, const Components& c, const std::vector<bool>& keep) {
   TriangleMesh out;
+  out.vertices = mesh.vertices;
+  out.faces = mesh.faces;
+  std::vector<bool> keep_face(static_cast<size_t>(mesh.faceCount()));
+  for (Eigen::Index i = 0; i < mesh.faceCount(); ++i) keep_face[size_t(i)] = keep[size_t(c.label[mesh.faces(i, 0)])];
+  keepFaces(out, keep_face);
   std::vector<int32_t> new_index(static_cast<size_t>(mesh.vertexCount()), -1);
   int32_t kept = 0;
   for (Eigen::Index i = 0; i < mesh.vertexCount(); ++i)
-    if (keep[static_cast<size_t>(c.label[i])]) new_index[static_cast<size_t>(i)] = kept++;
-  out.vertices.resize(kept, 3);
-  for (Eigen::Index i = 0; i < mesh.vertexCount(); ++i)
-    if (new_index[static_cast<size_t>(i)] >= 0) out.vertices.row(new_index[static_cast<size_t>(i)]) = mesh.vertices.row(i);
-  std::vector<Eigen::Index> faces;
-  for (Eigen::Index i = 0; i < mesh.faceCount(); ++i)
-    if (keep[static_cast<size_t>(c.label[mesh.faces(i, 0)])]) faces.push_back(i);
-  out.faces.resize(static_cast<Eigen::Index>(faces.size()), 3);
-  for (size_t r = 0; r < faces.size(); ++r)
-    for (int k = 0; k < 3; ++k) out.faces(Eigen::Index(r), k) = new_index[static_cast<size_t>(mesh.faces(faces[r], k))];
+    if (keep[size_t(c.label[i])]) new_index[size_t(i)] = kept++;
+  keepVertices(out, new_index, kept);
   return out;
 }
 }  // namespace
@@ -83,32 +74,14 @@ ComponentFilter dropSmallComponents(const TriangleMesh& mesh, double min_area_fr
 }
 
 TriangleMesh alphaWrap(const Vertices& v, const Faces& f, double alpha, double offset) {
-  std::vector<Point> points;
-  points.reserve(static_cast<size_t>(v.rows()));
-  for (Eigen::Index i = 0; i < v.rows(); ++i) points.emplace_back(v(i, 0), v(i, 1), v(i, 2));
-  std::vector<std::array<std::size_t, 3>> triangles(static_cast<size_t>(f.rows()));
-  for (Eigen::Index i = 0; i < f.rows(); ++i)
-    triangles[static_cast<size_t>(i)] = {std::size_t(f(i, 0)), std::size_t(f(i, 1)), std::size_t(f(i, 2))};
-  SurfaceMesh wrap;
+  const CgalSoup soup = toCgalSoup(v, f);
+  CgalSurfaceMesh wrap;
   InterruptibleVisitor visitor;
-  CGAL::alpha_wrap_3(points, triangles, alpha, offset, wrap, CGAL::parameters::default_values(),
+  CGAL::alpha_wrap_3(soup.points, soup.triangles, alpha, offset, wrap, CGAL::parameters::default_values(),
                      CGAL::parameters::visitor(std::ref(visitor)));
   if (wrap.number_of_faces() == 0) throw Error("alpha wrapping produced no surface");
   wrap.collect_garbage();
-  TriangleMesh out;
-  out.vertices.resize(static_cast<Eigen::Index>(wrap.number_of_vertices()), 3);
-  for (auto vd : wrap.vertices()) {
-    const Point& p = wrap.point(vd);
-    out.vertices.row(vd.idx()) << p.x(), p.y(), p.z();
-  }
-  out.faces.resize(static_cast<Eigen::Index>(wrap.number_of_faces()), 3);
-  Eigen::Index row = 0;
-  for (auto fd : wrap.faces()) {
-    int k = 0;
-    for (auto vd : CGAL::vertices_around_face(wrap.halfedge(fd), wrap)) out.faces(row, k++) = static_cast<int32_t>(vd.idx());
-    ++row;
-  }
-  return out;
+  return fromCgalSurfaceMesh(wrap, "alpha wrapping");
 }
 
 CanonicalSurface canonicalSurface(const TriangleMesh& welded, const TopologyReport& topology, double diagonal_m,

@@ -11,6 +11,7 @@
 #include <thread>
 
 #include "../../prepare/src/block_lanczos.hpp"
+#include "../../prepare/src/cgal_mesh.hpp"
 #include "../../prepare/src/steps.hpp"
 #include "canomap/prepare/geodesics.hpp"
 #include "canomap/prepare/laplacian.hpp"
@@ -21,24 +22,16 @@
 namespace canomap {
 namespace {
 
-using Kernel = CGAL::Exact_predicates_inexact_constructions_kernel;
-using SurfaceMesh = CGAL::Surface_mesh<Kernel::Point_3>;
+using Kernel = detail::CgalKernel;
+using SurfaceMesh = detail::CgalSurfaceMesh;
 using ShortestPath = CGAL::Surface_mesh_shortest_path<CGAL::Surface_mesh_shortest_path_traits<Kernel, SurfaceMesh>>;
 
 TriangleMesh armadillo() { return loadMesh(test::cgalMeshDir() / "armadillo.off"); }
 
-SurfaceMesh toSurfaceMesh(const TriangleMesh& m) {
-  SurfaceMesh sm;
-  std::vector<SurfaceMesh::Vertex_index> v;
-  for (Eigen::Index i = 0; i < m.vertexCount(); ++i) v.push_back(sm.add_vertex({m.vertices(i, 0), m.vertices(i, 1), m.vertices(i, 2)}));
-  for (Eigen::Index f = 0; f < m.faceCount(); ++f) sm.add_face(v[m.faces(f, 0)], v[m.faces(f, 1)], v[m.faces(f, 2)]);
-  return sm;
-}
-
 TEST(Armadillo, HeatGeodesicsMatchCgalExactShortestPaths) {
   const TriangleMesh mesh = armadillo();
   ASSERT_EQ(mesh.vertexCount(), 26002);
-  const SurfaceMesh sm = toSurfaceMesh(mesh);
+  const SurfaceMesh sm = detail::toCgalSurfaceMesh(mesh);
   ASSERT_EQ(static_cast<Eigen::Index>(sm.number_of_faces()), mesh.faceCount());
 
   std::mt19937 rng(2024);

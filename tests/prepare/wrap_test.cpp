@@ -8,9 +8,9 @@
 #include <CGAL/Surface_mesh_shortest_path.h>
 
 #include <cmath>
-#include <fstream>
 #include <numbers>
 
+#include "../../prepare/src/cgal_mesh.hpp"
 #include "canomap/core/bundle.hpp"
 #include "canomap/core/error.hpp"
 #include "canomap/core/mesh_io.hpp"
@@ -21,8 +21,8 @@
 namespace canomap {
 namespace {
 
-using Kernel = CGAL::Exact_predicates_inexact_constructions_kernel;
-using SurfaceMesh = CGAL::Surface_mesh<Kernel::Point_3>;
+using Kernel = detail::CgalKernel;
+using SurfaceMesh = detail::CgalSurfaceMesh;
 using ShortestPath = CGAL::Surface_mesh_shortest_path<CGAL::Surface_mesh_shortest_path_traits<Kernel, SurfaceMesh>>;
 
 // Two spheres of radius r whose centres are d apart on x, as one triangle soup.
@@ -38,14 +38,6 @@ TriangleMesh twoSpheres(double r, double d, int level = 4) {
     out.faces.middleRows(k * f, f) = s.faces.array() + int32_t(k * n);
   }
   return out;
-}
-
-void writeOff(const std::filesystem::path& path, const TriangleMesh& m) {
-  std::ofstream o(path);
-  o.precision(17);
-  o << "OFF\n" << m.vertexCount() << " " << m.faceCount() << " 0\n";
-  for (Eigen::Index i = 0; i < m.vertexCount(); ++i) o << m.vertices(i, 0) << " " << m.vertices(i, 1) << " " << m.vertices(i, 2) << "\n";
-  for (Eigen::Index i = 0; i < m.faceCount(); ++i) o << "3 " << m.faces(i, 0) << " " << m.faces(i, 1) << " " << m.faces(i, 2) << "\n";
 }
 
 PrepareOptions quickOptions() {
@@ -69,20 +61,17 @@ GeodesicCheck compareWithExact(const ObjectBundle& bundle, int sources) {
   GeodesicCheck check;
   check.infinite = test::infiniteGeodesics(bundle.dir());  // every pair finite
   std::vector<float> row(static_cast<size_t>(n));
-  SurfaceMesh sm;
-  std::vector<SurfaceMesh::Vertex_index> v;
-  for (Eigen::Index i = 0; i < n; ++i) v.push_back(sm.add_vertex({mesh.vertices(i, 0), mesh.vertices(i, 1), mesh.vertices(i, 2)}));
-  for (Eigen::Index f = 0; f < mesh.faceCount(); ++f) sm.add_face(v[mesh.faces(f, 0)], v[mesh.faces(f, 1)], v[mesh.faces(f, 2)]);
+  const SurfaceMesh sm = detail::toCgalSurfaceMesh(mesh);
   ShortestPath exact(sm);
   double sum = 0;
   int64_t count = 0;
   for (int s = 0; s < sources; ++s) {
     const int32_t source = static_cast<int32_t>((int64_t(s) * 7919) % n);
     exact.clear();
-    exact.add_source_point(v[source]);
+    exact.add_source_point(SurfaceMesh::Vertex_index(uint32_t(source)));
     geodesics->row(source, row.data());
     for (int64_t i = 0; i < n; i += 3) {
-      const double d = exact.shortest_distance_to_source_points(v[i]).first;
+      const double d = exact.shortest_distance_to_source_points(SurfaceMesh::Vertex_index(uint32_t(i))).first;
       if (d < 10 * bundle.diameterM() / std::sqrt(double(n))) continue;  // the heat method's error is near the source
       sum += std::abs(row[size_t(i)] - d) / d;
       ++count;
@@ -97,10 +86,10 @@ TEST(Wrap, IntersectingSpheresGetOneSurfaceWithAnalyticGeodesics) {
   // of the two would coincide and weld into pinch points).
   const double r = 0.1, d = 0.11;
   const auto dir = test::scratchDir("wrap_spheres");
-  writeOff(dir / "spheres.off", twoSpheres(r, d));
+  writePly(dir / "spheres.ply", twoSpheres(r, d), false);
   PrepareOptions o = quickOptions();
   o.max_canonical_vertices = 4000;  // the wrap (about 9K vertices) simplified, as a scan's would be
-  prepareObject(dir / "spheres.off", dir / "bundle", o);
+  prepareObject(dir / "spheres.ply", dir / "bundle", o);
   const ObjectBundle bundle = ObjectBundle::open(dir / "bundle");
   EXPECT_EQ(bundle.info()["topology"]["components"].get<int>(), 2);
   ASSERT_FALSE(bundle.info()["canonical"]["wrap"].is_null());
@@ -160,11 +149,11 @@ TEST(Wrap, SpiderPiecesBecomeOneSurfaceEveryRenderVertexMapsNearby) {
 TEST(Wrap, OnePieceMeshKeepsItsOwnSurfaceByDefault) {
   const auto dir = test::scratchDir("wrap_one_piece");
   const TriangleMesh sphere = test::icosphere(3, 0.1);
-  writeOff(dir / "sphere.off", sphere);
-  prepareObject(dir / "sphere.off", dir / "auto", quickOptions());
+  writePly(dir / "sphere.ply", sphere, false);
+  prepareObject(dir / "sphere.ply", dir / "auto", quickOptions());
   PrepareOptions never = quickOptions();
   never.wrap = WrapMode::Never;
-  prepareObject(dir / "sphere.off", dir / "never", never);
+  prepareObject(dir / "sphere.ply", dir / "never", never);
   const ObjectBundle a = ObjectBundle::open(dir / "auto"), b = ObjectBundle::open(dir / "never");
   EXPECT_TRUE(a.info()["canonical"]["wrap"].is_null());
   const TriangleMesh ma = a.canonicalMesh(), mb = b.canonicalMesh();
@@ -182,17 +171,17 @@ TEST(Wrap, FloatersAreDroppedAndFarApartPiecesBridged) {
   model.vertices.bottomRows(half).rowwise() -= Eigen::RowVector3d(0.25, 0, 0);
   model.vertices.bottomRows(half) *= 0.015;
   model.vertices.bottomRows(half).rowwise() += Eigen::RowVector3d(0.4, 0, 0);
-  writeOff(dir / "speck.off", model);
-  prepareObject(dir / "speck.off", dir / "speck", quickOptions());
+  writePly(dir / "speck.ply", model, false);
+  prepareObject(dir / "speck.ply", dir / "speck", quickOptions());
   const ObjectBundle speck = ObjectBundle::open(dir / "speck");
   EXPECT_EQ(speck.info()["cleanup"]["floaters_dropped"].get<int>(), 1);
   EXPECT_TRUE(speck.info()["canonical"]["wrap"].is_null());
   EXPECT_EQ(speck.vertexCount(), half);
   // Two equal spheres far apart: alpha grows until one wrap holds both (bridged), and says so.
-  writeOff(dir / "apart.off", twoSpheres(0.1, 0.3, 3));
+  writePly(dir / "apart.ply", twoSpheres(0.1, 0.3, 3), false);
   PrepareOptions o = quickOptions();
   o.max_canonical_vertices = 1500;
-  const PrepareReport report = prepareObject(dir / "apart.off", dir / "apart", o);
+  const PrepareReport report = prepareObject(dir / "apart.ply", dir / "apart", o);
   const ObjectBundle apart = ObjectBundle::open(dir / "apart");
   EXPECT_GT(apart.info()["canonical"]["wrap"]["alpha_doublings"].get<int>(), 0);
   EXPECT_TRUE(std::any_of(report.warnings.begin(), report.warnings.end(),
