@@ -5,6 +5,7 @@
 #include <cstdio>
 #include <exception>
 
+#include "../prepare/src/steps.hpp"
 #include "canomap/prepare/mesh_cleanup.hpp"
 #include "canomap/core/mesh_io.hpp"
 
@@ -12,10 +13,7 @@ int main(int argc, char** argv) {
   std::printf("file\tvertices\tfaces\tcomponents\tboundary_edges\tnon_manifold_edges\terror\n");
   for (int i = 1; i < argc; ++i) {
     try {
-      canomap::TriangleMesh scan = canomap::loadMesh(argv[i]);
-      canomap::cleanScan(scan, 1e-6);
-      const canomap::WeldedMesh welded =
-          canomap::weldVertices(scan, 1e-6 * canomap::boundingBoxDiagonal(scan.vertices));
+      const canomap::WeldedMesh welded = canomap::detail::cleanAndWeld(canomap::loadMesh(argv[i]), 1e-6, argv[i]).welded;
       const canomap::TopologyReport t = canomap::analyzeTopology(welded.mesh.vertexCount(), welded.mesh.faces);
       std::printf("%s\t%lld\t%lld\t%d\t%lld\t%lld\t\n", argv[i], (long long)t.vertices, (long long)t.faces,
                   t.components, (long long)t.boundary_edges, (long long)t.non_manifold_edges);

@@ -42,8 +42,7 @@ int main(int argc, char** argv) {
   canomap::TriangleMesh scan = canomap::loadMesh(argv[1]);
   const double t_load = since(t);
   t = Clock::now();
-  canomap::cleanScan(scan, 1e-6);
-  canomap::WeldedMesh welded = canomap::weldVertices(scan, 1e-6 * canomap::boundingBoxDiagonal(scan.vertices));
+  canomap::WeldedMesh welded = canomap::detail::cleanAndWeld(std::move(scan), 1e-6, argv[1]).welded;
   // Metres, diameter 0.3, as prepare --diameter 0.3 would make it; then the canonical surface as
   // prepare makes it (floaters dropped, alpha wrap of a model in several pieces, simplification).
   welded.mesh.vertices *= 0.3 / canomap::vertexDiameter(welded.mesh.vertices);

@@ -29,6 +29,26 @@ namespace canomap::detail {
 namespace {
 using Matrix = Eigen::MatrixXd;
 
+// Whether a quantity that should fall keeps falling: stalled after `patience` values in a row
+// that do not halve the best one so far.
+class HalvingWatch {
+ public:
+  explicit HalvingWatch(int patience) : patience_(patience) {}
+  bool stalled(double value) {
+    if (value < 0.5 * best_) {
+      best_ = value;
+      misses_ = 0;
+      return false;
+    }
+    return ++misses_ >= patience_;
+  }
+
+ private:
+  int patience_;
+  double best_ = std::numeric_limits<double>::infinity();
+  int misses_ = 0;
+};
+
 std::string formatResidual(double r) {
   char text[32];
   std::snprintf(text, sizeof text, "%.2g", r);
@@ -229,10 +249,7 @@ BlockKrylovResult lowestEigenpairs(const Eigen::SparseMatrix<double>& L, const E
   // 32 MiB mmap ceiling: allocated per restart, their pages were faulted in anew every time.
   Matrix y(n, keep), ly(n, k);
   const double attainable = attainableResidual(L, mass, options.attainable_ulps);
-  double best_residual = std::numeric_limits<double>::infinity();
-  int checks_without_progress = 0;
-  double best_estimate = std::numeric_limits<double>::infinity();
-  int restarts_without_progress = 0;
+  HalvingWatch estimates(2 * options.stagnant_checks), residuals(options.stagnant_checks);
 
   for (result.restarts = 0; result.restarts <= options.max_restarts; ++result.restarts) {
     while (nv <= m_max) {  // expand block c = nv - b: V gets block nv
@@ -273,19 +290,13 @@ BlockKrylovResult lowestEigenpairs(const Eigen::SparseMatrix<double>& L, const E
     const Matrix coupling = t.block(m, m - b, b, b) * s.bottomRows(b);  // R_last S_last
     double estimate = 0;
     for (int j = 0; j < k; ++j) estimate = std::max(estimate, coupling.col(j).norm() / std::abs(theta[j]));
-    // No progress from the estimates either: they must halve within a few restarts (they fell
-    // by 1e3-1e4 per restart on every mesh of the corpus before converging).
     // Below 1e-12 the estimates are rounding noise: only the explicit check can tell more.
+    // Until then they must keep halving (they fell by 1e3-1e4 per restart on every mesh of the
+    // corpus before converging).
     const bool estimate_converged = estimate <= std::max(options.tolerance, 1e-12);
-    if (!estimate_converged) {
-      if (estimate < 0.5 * best_estimate) {
-        best_estimate = estimate;
-        restarts_without_progress = 0;
-      } else if (++restarts_without_progress >= 2 * options.stagnant_checks) {
-        throw EigenSolveStalled("Laplace-Beltrami: the block eigensolver stagnated at estimated residual " + formatResidual(estimate) +
-                                " after " + std::to_string(result.restarts + 1) + " restarts");
-      }
-    }
+    if (!estimate_converged && estimates.stalled(estimate))
+      throw EigenSolveStalled("Laplace-Beltrami: the block eigensolver stagnated at estimated residual " + formatResidual(estimate) +
+                              " after " + std::to_string(result.restarts + 1) + " restarts");
     double worst = std::numeric_limits<double>::infinity();
     Eigen::VectorXd lambda;
     // Every fourth restart and the last one check anyway, so that an estimate that misjudges
@@ -296,19 +307,14 @@ BlockKrylovResult lowestEigenpairs(const Eigen::SparseMatrix<double>& L, const E
       const double lambda_k = std::max(std::abs(lambda.maxCoeff()), 1e-300);
       worst = worst_absolute / lambda_k;
       result.max_residual = worst;
+      result.attainable_residual = attainable / lambda_k;
       if (estimate_converged && worst_absolute <= attainable) worst = 0;  // as good as the arithmetic allows
       // Stagnation: the estimates say converged but the explicit residual stopped falling (it
       // can even grow: the kept Ritz vectors gather rounding at every restart).
-      if (estimate_converged && worst > options.tolerance) {
-        if (worst < 0.5 * best_residual) {
-          best_residual = worst;
-          checks_without_progress = 0;
-        } else if (++checks_without_progress >= options.stagnant_checks) {
-          throw EigenSolveStalled("Laplace-Beltrami: the block eigensolver stagnated at residual " + formatResidual(worst) +
-                                  " (attainable " + formatResidual(attainable / lambda_k) + ") after " +
-                                  std::to_string(result.restarts + 1) + " restarts");
-        }
-      }
+      if (estimate_converged && worst > options.tolerance && residuals.stalled(worst))
+        throw EigenSolveStalled("Laplace-Beltrami: the block eigensolver stagnated at residual " + formatResidual(worst) +
+                                " (attainable " + formatResidual(attainable / lambda_k) + ") after " +
+                                std::to_string(result.restarts + 1) + " restarts");
     }
     if (worst <= options.tolerance) {
       // Ritz values come in theta order; sort by lambda (ascending) to be safe.

@@ -25,7 +25,8 @@ struct BlockKrylovResult {
   Eigen::VectorXd eigenvalues;
   Eigen::MatrixXd eigenvectors;  // M-orthonormal columns
   int restarts = 0;
-  double max_residual = 0;  // relative to lambda_K
+  double max_residual = 0;         // of the last explicit check, relative to lambda_K
+  double attainable_residual = 0;  // attainableResidual, relative to lambda_K
 };
 
 // Thrown when the solve stops making progress or runs out of restarts: the caller may fall back.

@@ -106,6 +106,8 @@ LboBasis computeLbo(const Laplacian& lap, const LboOptions& options) {
       out.basis = std::move(r.eigenvectors);
       out.iterations = r.restarts;
       out.solver = "block-krylov";
+      out.max_residual = r.max_residual;  // its convergence check, on these very vectors
+      out.attainable_residual = r.attainable_residual;
     } catch (const detail::EigenSolveStalled& e) {
       if (options.solver != EigenSolverKind::Auto) throw;
       // Spectra's Lanczos converges on its own Ritz estimates, in the shift-inverted operator's
@@ -117,7 +119,7 @@ LboBasis computeLbo(const Laplacian& lap, const LboOptions& options) {
   } else {
     spectra();
   }
-  {
+  if (out.solver != "block-krylov") {
     Eigen::MatrixXd workspace;
     Eigen::VectorXd rayleigh;
     const double lambda_k = std::max(std::abs(out.eigenvalues.maxCoeff()), 1e-300);

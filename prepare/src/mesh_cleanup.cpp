@@ -8,7 +8,9 @@
 #include <unordered_map>
 #include <unordered_set>
 
+#include "canomap/core/error.hpp"
 #include "canomap/prepare/laplacian.hpp"
+#include "steps.hpp"
 
 namespace canomap {
 
@@ -165,5 +167,19 @@ TopologyReport analyzeTopology(int64_t vertex_count, const Faces& faces) {
   r.euler_characteristic = r.vertices - r.edges + r.faces;
   return r;
 }
+
+namespace detail {
+
+CleanScan cleanAndWeld(TriangleMesh loaded, double relative_weld_tolerance, const std::filesystem::path& scan) {
+  CleanScan out;
+  out.render = std::move(loaded);
+  out.cleanup = cleanScan(out.render, relative_weld_tolerance);
+  if (out.render.faceCount() == 0) throw InputError(scan, "faces", "no valid triangle left after removing degenerate faces");
+  out.diagonal = boundingBoxDiagonal(out.render.vertices);
+  out.welded = weldVertices(out.render, relative_weld_tolerance * out.diagonal);
+  return out;
+}
+
+}  // namespace detail
 
 }  // namespace canomap

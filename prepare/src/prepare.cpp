@@ -105,29 +105,6 @@ std::string resumeSignature(const std::string& scan_sha, const PrepareOptions& o
   return s.dump();
 }
 
-}  // namespace
-
-namespace {
-PrepareReport prepareScan(const fs::path& scan, const fs::path& bundle_dir, const PrepareOptions& options);
-}  // namespace
-
-PrepareReport prepareObject(const fs::path& scan, const fs::path& bundle_dir, const PrepareOptions& options) {
-  // Failures inside a step (the solver, CGAL's preconditions) are reported against the scan
-  // that caused them, so that a batch of many scans says which one failed.
-  try {
-    return prepareScan(scan, bundle_dir, options);
-  } catch (const InputError&) {
-    throw;
-  } catch (const Interrupted&) {
-    throw;
-  } catch (const std::exception& e) {
-    std::string what = e.what();
-    for (char& c : what) if (c == '\n') c = ' ';  // one line
-    throw InputError(scan, "", what);
-  }
-}
-
-namespace {
 PrepareReport prepareScan(const fs::path& scan, const fs::path& bundle_dir, const PrepareOptions& options) {
   validate(options);
   PrepareReport report;
@@ -139,14 +116,15 @@ PrepareReport prepareScan(const fs::path& scan, const fs::path& bundle_dir, cons
   StepTimer timer(report);
 
   // --- load and clean (nothing is written until the scan is known to be good) ---
-  TriangleMesh render = loadMesh(scan);
+  TriangleMesh loaded = loadMesh(scan);
   const std::string scan_sha = sha256File(scan);
   say(options, "loaded %s: %lld vertices, %lld faces, %zu materials (%.2f s)", scan.filename().c_str(),
-      (long long)render.vertexCount(), (long long)render.faceCount(), render.materials.size(), timer.done("load"));
-  const CleanupReport cleanup = cleanScan(render, options.weld_tolerance);
-  if (render.faceCount() == 0) throw InputError(scan, "faces", "no valid triangle left after removing degenerate faces");
-  const double diagonal = boundingBoxDiagonal(render.vertices);
-  WeldedMesh welded = weldVertices(render, options.weld_tolerance * diagonal);
+      (long long)loaded.vertexCount(), (long long)loaded.faceCount(), loaded.materials.size(), timer.done("load"));
+  detail::CleanScan clean = detail::cleanAndWeld(std::move(loaded), options.weld_tolerance, scan);
+  TriangleMesh& render = clean.render;
+  const CleanupReport& cleanup = clean.cleanup;
+  WeldedMesh& welded = clean.welded;
+  const double diagonal = clean.diagonal;
 
   detail::CanonicalFrame frame = detail::computeFrame(welded.mesh.vertices, welded.mesh.faces, options.frame);
   const double raw_diameter = vertexDiameter(welded.mesh.vertices);
@@ -165,7 +143,7 @@ PrepareReport prepareScan(const fs::path& scan, const fs::path& bundle_dir, cons
     report.warnings.push_back(std::to_string(topology.non_manifold_edges) + " non-manifold edges (kept; they are never flipped)");
 
   // --- canonical surface: one connected piece whatever the model is made of ---
-  const detail::CanonicalSurface surface = detail::canonicalSurface(welded.mesh, topology, diagonal * frame.scale, options, scan);
+  detail::CanonicalSurface surface = detail::canonicalSurface(welded.mesh, topology, diagonal * frame.scale, options, scan);
   if (surface.floaters_dropped > 0)
     say(options, "dropped %d floater(s) under %.2g of the largest piece's area (%.3g%% of the surface)", surface.floaters_dropped,
         options.min_component_area, 100 * surface.floater_area_fraction);
@@ -189,7 +167,7 @@ PrepareReport prepareScan(const fs::path& scan, const fs::path& bundle_dir, cons
     if (surface.stray_wraps_dropped > 0)
       report.warnings.push_back(std::to_string(surface.stray_wraps_dropped) + " small piece(s) farther than alpha from the rest dropped");
   }
-  TriangleMesh canonical = surface.mesh;
+  TriangleMesh canonical = std::move(surface.mesh);
   const bool simplified = surface.simplified;
   std::vector<int32_t> render_to_canonical;
   if (simplified || surface.wrapped || surface.floaters_dropped > 0) {
@@ -359,6 +337,23 @@ PrepareReport prepareScan(const fs::path& scan, const fs::path& bundle_dir, cons
   for (const auto& w : report.warnings) say(options, "warning: %s", w.c_str());
   return report;
 }
+
 }  // namespace
+
+PrepareReport prepareObject(const fs::path& scan, const fs::path& bundle_dir, const PrepareOptions& options) {
+  // Failures inside a step (the solver, CGAL's preconditions) are reported against the scan
+  // that caused them, so that a batch of many scans says which one failed.
+  try {
+    return prepareScan(scan, bundle_dir, options);
+  } catch (const InputError&) {
+    throw;
+  } catch (const Interrupted&) {
+    throw;
+  } catch (const std::exception& e) {
+    std::string what = e.what();
+    for (char& c : what) if (c == '\n') c = ' ';  // one line
+    throw InputError(scan, "", what);
+  }
+}
 
 }  // namespace canomap

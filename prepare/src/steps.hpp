@@ -30,6 +30,17 @@ Eigen::Vector3d areaCentroid(const Vertices& v, const Faces& f);
 // The input may be non-manifold: CGAL's polygon-soup repair makes it a valid surface first.
 TriangleMesh simplifyMesh(const Vertices& v, const Faces& f, int64_t target_vertices);
 
+// A loaded scan cleaned (cleanScan) and welded at `relative_weld_tolerance` of its bounding-box
+// diagonal: the first step of prepare, and of the tools that look at meshes as prepare does.
+// InputError naming `scan` when no triangle is left.
+struct CleanScan {
+  TriangleMesh render;  // cleaned, with its UV seams and attributes
+  CleanupReport cleanup;
+  WeldedMesh welded;
+  double diagonal = 0;  // of the render mesh's bounding box
+};
+CleanScan cleanAndWeld(TriangleMesh loaded, double relative_weld_tolerance, const std::filesystem::path& scan);
+
 // Components whose area is under `min_area_fraction` of the largest one's are dropped.
 struct ComponentFilter {
   TriangleMesh mesh;                  // positions and faces of the components kept

@@ -67,9 +67,7 @@ std::string testName(const testing::TestParamInfo<CorpusMesh>& info) {
 
 // The welded scan at 0.3 m across, as `prepare --diameter 0.3` makes it.
 TriangleMesh weldedScan(const std::filesystem::path& path, TopologyReport* topology) {
-  TriangleMesh scan = loadMesh(path);
-  cleanScan(scan, 1e-6);
-  WeldedMesh welded = weldVertices(scan, 1e-6 * boundingBoxDiagonal(scan.vertices));
+  WeldedMesh welded = detail::cleanAndWeld(loadMesh(path), 1e-6, path).welded;
   welded.mesh.vertices *= 0.3 / vertexDiameter(welded.mesh.vertices);
   *topology = analyzeTopology(welded.mesh.vertexCount(), welded.mesh.faces);
   return welded.mesh;
@@ -97,7 +95,7 @@ TEST_P(Corpus, EigensolveAtTheDefaultSizeMeetsItsResidual) {
   const Eigen::MatrixXd gram = lbo.basis.transpose() * lap.mass.asDiagonal() * lbo.basis;
   EXPECT_LT((gram - Eigen::MatrixXd::Identity(256, 256)).cwiseAbs().maxCoeff(), 1e-8);
   for (int k = 1; k < 256; ++k) EXPECT_LE(lbo.eigenvalues[k - 1], lbo.eigenvalues[k]);
-  EXPECT_LT(std::abs(lbo.eigenvalues[0]), 1e-6 * lbo.eigenvalues[1] * (surface.pieces > 1 && !surface.wrapped ? 1e6 : 1));
+  EXPECT_LT(std::abs(lbo.eigenvalues[0]), 1e-6 * lbo.eigenvalues[1]);  // one connected surface: one zero eigenvalue
   if (GetParam().reference) {
     options.solver = EigenSolverKind::Spectra;
     const LboBasis spectra = computeLbo(lap, options);
