@@ -1,2 +1,2 @@
-add_executable(canomap main.cpp)
-target_link_libraries(canomap PRIVATE canomap_inference canomap_trainer canomap_generator canomap_annotator canomap_prepare canomap_core CLI11::CLI11)
+add_executable(canomap main.cpp parts_cli.cpp)
+target_link_libraries(canomap PRIVATE canomap_parts canomap_inference canomap_trainer canomap_generator canomap_annotator canomap_prepare canomap_core CLI11::CLI11)

@@ -13,6 +13,7 @@
 #include "canomap/core/error.hpp"
 #include "canomap/core/progress.hpp"
 #include "canomap/core/version.hpp"
+#include "parts_cli.hpp"
 
 namespace {
 
@@ -80,6 +81,9 @@ int main(int argc, char** argv) {
   auto* info = app.add_subcommand("info", "Print an object bundle's object.json in words");
   info->add_option("OBJ", info_dir, "Object bundle folder")->required()->check(CLI::ExistingDirectory);
   info->add_flag("--verify", verify, "Check every file's size and SHA-256 against object.json");
+
+  canomap::cli::PartsArgs parts_args;
+  canomap::cli::addPartsCommands(app, parts_args);
 
   canomap::GenerateOptions gen;
   std::string gen_resolution, gen_shard, gen_split;
@@ -240,6 +244,7 @@ int main(int argc, char** argv) {
       prep.show_progress = !quiet;
       return runPrepare(scan, out, prep);
     }
+    if (*parts_args.parts) return canomap::cli::runPartsCommand(parts_args);
     if (*info) {
       std::cout << canomap::describeBundle(info_dir, verify);
       return 0;

@@ -27,6 +27,9 @@ PACKAGES=(
   python3-opencv python3-openimageio
   # real meshes used as test inputs (not written by us)
   libcgal-demo assimp-testmodels
+  # canomap parts serve: the HTTP server, node to bundle the page (three.js, esbuild from npm) and
+  # the headless browser its end-to-end test drives
+  libcpp-httplib-dev nodejs chromium
 )
 
 missing=()
@@ -36,7 +39,21 @@ for p in "${PACKAGES[@]}"; do
   fi
 done
 
+# npm comes with nodejs from NodeSource; from Debian it is a package of its own.
+if ! command -v npm >/dev/null 2>&1; then missing+=(npm); fi
+
+# The page's npm packages (web/package-lock.json), installed again only when the lock file changed.
+install_web() {
+  local web
+  web="$(cd "$(dirname "$0")/.." && pwd)/web"
+  if cmp -s "$web/package-lock.json" "$web/node_modules/.canomap-lock" 2>/dev/null; then return; fi
+  echo "install-deps: npm ci in $web"
+  (cd "$web" && npm ci --no-audit --no-fund --loglevel=error)
+  cp "$web/package-lock.json" "$web/node_modules/.canomap-lock"
+}
+
 if [ ${#missing[@]} -eq 0 ]; then
+  install_web
   echo "install-deps: all ${#PACKAGES[@]} packages present"
   exit 0
 fi
@@ -55,4 +72,5 @@ if [ -e "$openblas" ]; then
   $SUDO update-alternatives --set liblapack.so.3-x86_64-linux-gnu \
     /usr/lib/x86_64-linux-gnu/openblas-pthread/liblapack.so.3 >/dev/null 2>&1 || true
 fi
+install_web
 echo "install-deps: done"

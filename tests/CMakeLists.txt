@@ -90,3 +90,19 @@ target_compile_definitions(inference_metrics_tests PRIVATE CANOMAP_BOP_TOOLKIT="
   CANOMAP_BOP_METRICS_SCRIPT="${CMAKE_CURRENT_SOURCE_DIR}/inference/bop_metrics.py")
 add_test(NAME cli.infer COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/infer.sh $<TARGET_FILE:canomap> ${SYSTEM_PYTHON} ${BOP_TOOLKIT} ${CMAKE_BINARY_DIR}/test-scratch/infer)
 set_tests_properties(cli.infer PROPERTIES LABELS "cli;blender" TIMEOUT 900)
+
+# Parts (issue 14): geodesic balls, mirroring and parts.json (unit); the CLI verbs on a real bundle
+# checked by NumPy; bad requests against the running server (also under ASan); the page in a real
+# browser (Playwright driving Debian's headless Chromium; label "browser").
+canomap_unit_test(parts_unit_tests parts/parts_test.cpp)
+target_link_libraries(parts_unit_tests PRIVATE canomap_parts)
+add_test(NAME cli.parts COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/parts/parts_cli.sh $<TARGET_FILE:canomap> ${SYSTEM_PYTHON} ${CMAKE_BINARY_DIR}/test-scratch/parts_cli)
+add_test(NAME cli.parts_server COMMAND ${SYSTEM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/parts/server_security.py $<TARGET_FILE:canomap>
+  ${CMAKE_BINARY_DIR}/test-scratch/parts_cli/duck ${CMAKE_BINARY_DIR}/test-scratch/parts_server)
+set_tests_properties(cli.parts PROPERTIES LABELS "cli;sanitize" FIXTURES_SETUP parts_bundle TIMEOUT 300)
+set_tests_properties(cli.parts_server PROPERTIES LABELS "cli;sanitize" FIXTURES_REQUIRED parts_bundle TIMEOUT 300)
+find_program(NODE node REQUIRED)  # scripts/install-deps.sh: nodejs
+find_program(CHROMIUM NAMES chromium PATHS /usr/bin NO_DEFAULT_PATH REQUIRED)  # Debian's chromium
+add_test(NAME browser.parts_ui COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/parts/parts_ui.sh $<TARGET_FILE:canomap> ${SYSTEM_PYTHON}
+  ${PROJECT_SOURCE_DIR}/web ${CHROMIUM} ${CMAKE_BINARY_DIR}/test-artifacts/parts_ui)
+set_tests_properties(browser.parts_ui PROPERTIES LABELS browser TIMEOUT 300)

@@ -89,7 +89,38 @@ TriangleMesh ObjectBundle::canonicalMesh() const {
 
 fs::path ObjectBundle::renderMeshPath() const { return dir_ / info_.at("render").at("mesh").get<std::string>(); }
 
-TriangleMesh ObjectBundle::renderMesh() const { return readPly(renderMeshPath()); }
+std::vector<Material> ObjectBundle::renderMaterials() const {
+  const fs::path file = dir_ / "object.json";
+  JsonFields render(info_.value("render", json::object()), file, "render");
+  std::vector<Material> out;
+  for (JsonFields m : render.objects("materials")) {
+    Material mat;
+    mat.name = m.string("name", "");
+    const std::vector<double> c = m.numbers("base_color", 4, {1, 1, 1, 1});
+    mat.base_color = Eigen::Vector4d(c[0], c[1], c[2], c[3]).cast<float>();
+    if (m.has("texture") && !m.raw("texture").is_null()) {
+      const fs::path texture = dir_ / m.string("texture");
+      if (!fs::is_regular_file(texture)) m.fail("texture", texture.string() + " is missing");
+      mat.texture_file = texture;
+      mat.texture_extension = texture.extension().string();
+    }
+    out.push_back(std::move(mat));
+  }
+  return out;
+}
+
+TriangleMesh ObjectBundle::renderMesh() const {
+  TriangleMesh mesh = readPly(renderMeshPath());
+  mesh.materials = renderMaterials();
+  if (mesh.face_material.size() > 0) {
+    const int n = int(mesh.materials.size());
+    for (Eigen::Index f = 0; f < mesh.face_material.size(); ++f)
+      if (mesh.face_material[f] < 0 || mesh.face_material[f] >= n)
+        throw InputError(renderMeshPath(), "material", "face " + std::to_string(f) + " uses material " + std::to_string(mesh.face_material[f]) +
+                                                           ", object.json lists " + std::to_string(n));
+  }
+  return mesh;
+}
 
 std::vector<int32_t> ObjectBundle::renderToCanonical(int64_t render_vertices) const {
   const fs::path file = dir_ / "render_to_canonical.npy";

@@ -10,13 +10,15 @@
 
 namespace canomap {
 
-void writePng(const std::filesystem::path& path, const RgbImage& image) {
+std::string encodePng(const RgbImage& image) {
   std::string bytes;
   auto append = [](void* context, void* data, int size) { static_cast<std::string*>(context)->append(static_cast<char*>(data), size); };
   if (!stbi_write_png_to_func(append, &bytes, image.width, image.height, 3, image.pixels.data(), image.width * 3))
-    throw Error("cannot encode PNG " + path.string());
-  writeFileAtomic(path, bytes);
+    throw Error("cannot encode a " + std::to_string(image.width) + "x" + std::to_string(image.height) + " PNG");
+  return bytes;
 }
+
+void writePng(const std::filesystem::path& path, const RgbImage& image) { writeFileAtomic(path, encodePng(image)); }
 
 RgbImage readPng(const std::filesystem::path& path) {
   const std::string bytes = readFile(path);

@@ -170,10 +170,10 @@ GenerateReport generateDataset(const GenerateOptions& o) {
   json blender_models = json::object();
   for (const DatasetObject& obj : models.objects) {
     const ObjectBundle bundle = ObjectBundle::open(obj.bundle);
-    const json& info = bundle.info();
     json mats = json::array();
-    for (const json& m : info.at("render").at("materials"))
-      mats.push_back({{"base_color", m.at("base_color")}, {"texture", m.at("texture").is_null() ? json(nullptr) : json((obj.bundle / m.at("texture").get<std::string>()).string())}});
+    for (const Material& m : bundle.renderMaterials())
+      mats.push_back({{"base_color", {m.base_color[0], m.base_color[1], m.base_color[2], m.base_color[3]}},
+                      {"texture", m.texture_file.empty() ? json(nullptr) : json(m.texture_file.string())}});
     blender_models[obj.name] = {{"mesh", bundle.renderMeshPath().string()}, {"materials", mats}};
   }
   for (const auto& [name, mesh] : models.clutter)

@@ -1,5 +1,7 @@
 #include "estimator.hpp"
 
+#include "canomap/parts/parts.hpp"
+
 #include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <chrono>
@@ -89,35 +91,25 @@ bool wellSpread(const Points& model, double min_extent_m) {
 std::vector<std::vector<Part>> readParts(const fs::path& file, const ModelFile& model) {
   std::vector<std::vector<Part>> parts(model.objects.size());
   if (file.empty()) return parts;
-  JsonFields top(readJsonFile(file), file);
-  top.integer("version", 1, 1, 1);
-  const std::string object = top.string("object", model.objects[0].name);
+  const nlohmann::json doc = readJsonFile(file);
+  std::string object = model.objects[0].name;
+  if (doc.is_object() && doc.contains("object")) {
+    if (!doc["object"].is_string()) throw InputError(file, "object", "expected the object's name");
+    object = doc["object"].get<std::string>();
+  }
   int o = -1;
   for (size_t i = 0; i < model.objects.size(); ++i)
     if (model.objects[i].name == object) o = int(i);
-  if (o < 0) top.fail("object", "'" + object + "' is not an object of the model " + model.path.string());
-  const int64_t n = model.objects[size_t(o)].vertex_count;
-  for (JsonFields p : top.objects("parts")) {
+  if (o < 0) throw InputError(file, "object", "'" + object + "' is not an object of the model " + model.path.string());
+  const ModelObject& mo = model.objects[size_t(o)];
+  for (const PartDefinition& d : parsePartSet(doc, file, mo.vertex_count).parts) {
     Part part;
-    part.name = p.string("name");
-    const nlohmann::json& v = p.raw("vertices");
-    if (!v.is_array() || v.empty()) p.fail("vertices", "expected a non-empty array of canonical vertex ids");
-    for (const auto& id : v) {
-      if (!id.is_number_integer()) p.fail("vertices", "expected integer vertex ids");
-      const int64_t i = id.get<int64_t>();
-      if (i < 0 || i >= n) p.fail("vertices", "vertex " + std::to_string(i) + " outside the mesh's " + std::to_string(n) + " vertices");
-      part.vertices.push_back(int32_t(i));
-    }
-    if (p.has("seed_vertices")) p.raw("seed_vertices");
-    if (p.has("geodesic_radius_m")) p.number("geodesic_radius_m");
-    p.finish();
-    std::sort(part.vertices.begin(), part.vertices.end());
-    part.vertices.erase(std::unique(part.vertices.begin(), part.vertices.end()), part.vertices.end());
-    for (int32_t i : part.vertices) part.centroid += model.objects[size_t(o)].vertices.row(i).transpose();
+    part.name = d.name;
+    part.vertices = d.vertices;
+    for (int32_t i : part.vertices) part.centroid += mo.vertices.row(i).transpose();
     part.centroid /= double(part.vertices.size());
     parts[size_t(o)].push_back(std::move(part));
   }
-  top.finish();
   return parts;
 }
 

@@ -34,8 +34,10 @@ dt = np.dtype([(p, {"float": "<f4", "double": "<f8", "uchar": "u1", "int": "<i4"
 v = np.frombuffer(lines[1], dtype=dt, count=n)
 front = [int(i) for i in np.nonzero(v["x"] > 0)[0]]
 back = [int(i) for i in np.nonzero(v["x"] <= 0)[0]]
-json.dump({"version": 1, "object": "duck", "parts": [{"name": "front", "vertices": front}, {"name": "back", "vertices": back}]}, open("parts.json", "w"))
-json.dump({"version": 1, "object": "duck", "parts": [{"name": "bad", "vertices": [0, n]}]}, open("bad_parts.json", "w"))
+# Half-spaces, not geodesic balls: a hand-made parts.json lists its vertices and is read as written.
+half = lambda name, ids: {"name": name, "seed_vertices": ids[:1], "geodesic_radius_m": 0.0, "vertices": ids}
+json.dump({"version": 1, "object": "duck", "parts": [half("front", front), half("back", back)]}, open("parts.json", "w"))
+json.dump({"version": 1, "object": "duck", "parts": [half("bad", [0, n])]}, open("bad_parts.json", "w"))
 PY
 
 SPLIT=held/train_pbr

@@ -46,7 +46,9 @@ class ObjectBundle {
   double mirrorOffset() const;
 
   TriangleMesh canonicalMesh() const;            // canonical.ply (vertex count checked)
-  TriangleMesh renderMesh() const;               // render.mesh with its materials
+  TriangleMesh renderMesh() const;               // render.mesh with its materials (renderMaterials())
+  // object.json render.materials: name, base colour, texture file (absolute; checked to exist).
+  std::vector<Material> renderMaterials() const;
   std::filesystem::path renderMeshPath() const;
   std::vector<int32_t> renderToCanonical(int64_t render_vertices) const;  // checked: one entry per render vertex, ids in range
   std::vector<float> lboBasis(int* K) const;     // [N, K] row-major

@@ -4,6 +4,7 @@
 
 #include <cstdint>
 #include <filesystem>
+#include <string>
 #include <vector>
 
 namespace canomap {
@@ -17,6 +18,7 @@ struct RgbImage {
 };
 
 void writePng(const std::filesystem::path& path, const RgbImage& image);  // atomic
+std::string encodePng(const RgbImage& image);                             // the PNG file's bytes
 RgbImage readPng(const std::filesystem::path& path);                      // InputError if unreadable
 
 // A single-channel image of any pixel type, row-major.
