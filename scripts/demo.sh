@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # The whole pipeline on the bundled default object, at small scale: the stages that exist so far
-# (prepare, generate, annotate, train, export, infer, eval).
+# (prepare, parts, generate, annotate, train, export, infer, eval).
 set -euo pipefail
 BUILD=${1:-build}
 cd "$(dirname "$0")/.."
@@ -12,6 +12,14 @@ echo "== canomap prepare $SCAN"
 echo
 echo "== canomap info $OUT/duck --verify"
 "$BUILD/cli/canomap" info "$OUT/duck" --verify
+echo
+echo "== canomap parts: a wing (from a point of the canonical frame), its mirror, the face; drawn in parts.png"
+rm -f "$OUT/duck/parts.json"
+"$BUILD/cli/canomap" parts add "$OUT/duck" --name left_wing --seed-point 0,0.02,0.04 --radius 0.02
+"$BUILD/cli/canomap" parts mirror "$OUT/duck" --name left_wing
+"$BUILD/cli/canomap" parts add "$OUT/duck" --name face --seed-point 0.05,0,0 --radius 0.03
+"$BUILD/cli/canomap" parts render "$OUT/duck" -o "$OUT/parts.png"
+echo "(to make parts in a browser: $BUILD/cli/canomap parts serve $OUT/duck)"
 echo
 echo "== canomap generate $OUT/duck -o $OUT/data -n 8 (tabletop, 320x240)"
 rm -rf "$OUT/data"
@@ -29,12 +37,13 @@ echo "== canomap export $OUT/run -o $OUT/duck.cmap --onnx $OUT/duck.onnx"
 echo
 echo "== canomap infer $OUT/duck.cmap $OUT/data/train_pbr -o $OUT/infer --viz $OUT/infer/viz (RGB-D: poses of every instance)"
 rm -rf "$OUT/infer"
-"$BUILD/cli/canomap" infer "$OUT/duck.cmap" "$OUT/data/train_pbr" -o "$OUT/infer" --viz "$OUT/infer/viz"
+"$BUILD/cli/canomap" infer "$OUT/duck.cmap" "$OUT/data/train_pbr" -o "$OUT/infer" --viz "$OUT/infer/viz" --parts "$OUT/duck/parts.json"
 echo
 echo "== canomap eval $OUT/duck.cmap $OUT/data -o $OUT/eval (scored on its own training frames: a smoke test, not a measurement)"
 rm -rf "$OUT/eval"
-"$BUILD/cli/canomap" eval "$OUT/duck.cmap" "$OUT/data" -o "$OUT/eval" --default-only
+"$BUILD/cli/canomap" eval "$OUT/duck.cmap" "$OUT/data" -o "$OUT/eval" --default-only --parts "$OUT/duck/parts.json"
 echo
+echo "parts: $OUT/duck/parts.json, $OUT/parts.png"
 echo "images: $OUT/data/train_pbr/000000/rgb/, masks: mask_visib/, canonical vertices: canomap/vertex/"
 echo "training: $OUT/run/curves.png, $OUT/run/val_canonical_map.png; model: $OUT/duck.cmap, $OUT/duck.onnx"
 echo "inference: $OUT/infer/*.json, $OUT/infer/results.csv (BOP19), $OUT/infer/viz/*.png; evaluation: $OUT/eval/report.md"

@@ -89,6 +89,28 @@ function startServer() {
     const msgBad = await page.locator('#message').textContent();
     if (!/a part name has/.test(msgBad)) fail(`a bad rename was not refused: "${msgBad}"`);
 
+    // Several seeds (click, then shift+click elsewhere), then delete that part again.
+    await page.locator('#new-part').click();
+    let seeds = [];
+    for (const [dx, dy] of [[-30, 10], [30, -10], [-10, 30], [10, -30], [50, 0], [-50, 0]]) {
+      if (seeds.length) await page.keyboard.down('Shift');
+      await page.mouse.click(box.x + box.width / 2 + dx, box.y + box.height / 2 + dy);
+      if (seeds.length) await page.keyboard.up('Shift');
+      await page.waitForTimeout(150);
+      const m = (await page.locator('#seeds').textContent()).match(/seed vertices: ([\d, ]+)/);
+      seeds = m ? m[1].split(', ').map(Number) : [];
+      if (seeds.length >= 2) break;
+    }
+    if (seeds.length < 2) fail(`shift+click did not add a second seed: ${seeds}`);
+    await page.locator('#part-name').fill('two_seeds');
+    await page.locator('#add-part').click();
+    const meta = await page.locator('#parts-list li[data-name="two_seeds"] .meta').textContent();
+    if (!meta.includes(`${seeds.length} seed(s)`)) fail(`two_seeds row says "${meta}"`);
+    await page.locator('#parts-list li[data-name="two_seeds"] button.part-delete').click();
+    if (await page.locator('#parts-list li[data-name="two_seeds"]').count() !== 0) fail('two_seeds was not deleted');
+
+    // Recolour, then mirror.
+    await page.locator('#parts-list li[data-name="left_wing"] input.part-color').fill('#00aa44');
     await page.locator('#parts-list li[data-name="left_wing"] button.part-mirror').click();
     await page.waitForSelector('#parts-list li[data-name="right_wing"]');
     await page.locator('#save').click();
@@ -105,6 +127,8 @@ function startServer() {
     const left = saved.parts.find((p) => p.name === 'left_wing');
     if (!left || left.seed_vertices.length !== 1 || left.seed_vertices[0] !== picked) fail(`left_wing in ${partsFile}: ${JSON.stringify(left && left.seed_vertices)}`);
     if (left.geodesic_radius_m !== radius) fail(`left_wing radius ${left.geodesic_radius_m}, slider said ${radius}`);
+    if (left.color !== '#00aa44') fail(`left_wing colour ${left.color}, the page set #00aa44`);
+    if (saved.parts.length !== 2 || saved.parts[1].name !== 'right_wing') fail(`saved parts: ${saved.parts.map((p) => p.name)}`);
     console.log(`saved left_wing: seed ${picked}, radius ${radius} m, ${left.vertices.length} vertices; right_wing: ${saved.parts[1].vertices.length} vertices`);
   } finally {
     await browser.close();
