@@ -13,6 +13,7 @@
 #include "canomap/core/error.hpp"
 #include "canomap/core/progress.hpp"
 #include "canomap/core/version.hpp"
+#include "grasp_cli.hpp"
 #include "parts_cli.hpp"
 
 namespace {
@@ -84,6 +85,8 @@ int main(int argc, char** argv) {
 
   canomap::cli::PartsArgs parts_args;
   canomap::cli::addPartsCommands(app, parts_args);
+  canomap::cli::GraspArgs grasp_args;
+  canomap::cli::addGraspCommand(app, grasp_args);
 
   canomap::GenerateOptions gen;
   std::string gen_resolution, gen_shard, gen_split;
@@ -245,6 +248,7 @@ int main(int argc, char** argv) {
       return runPrepare(scan, out, prep);
     }
     if (*parts_args.parts) return canomap::cli::runPartsCommand(parts_args);
+    if (*grasp_args.grasp) return canomap::cli::runGraspCommand(grasp_args);
     if (*info) {
       std::cout << canomap::describeBundle(info_dir, verify);
       return 0;

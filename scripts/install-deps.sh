@@ -30,6 +30,8 @@ PACKAGES=(
   # canomap parts serve: the HTTP server, node to bundle the page (three.js, esbuild from npm) and
   # the headless browser its end-to-end test drives
   libcpp-httplib-dev nodejs chromium
+  # canomap grasp --simulate and eval --grasp: the physics engine (its CMake file names qhull's headers)
+  libmujoco-dev libqhull-dev
 )
 
 missing=()

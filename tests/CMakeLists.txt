@@ -106,3 +106,7 @@ find_program(CHROMIUM NAMES chromium PATHS /usr/bin NO_DEFAULT_PATH REQUIRED)  #
 add_test(NAME browser.parts_ui COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/parts/parts_ui.sh $<TARGET_FILE:canomap> ${SYSTEM_PYTHON}
   ${PROJECT_SOURCE_DIR}/web ${CHROMIUM} ${CMAKE_BINARY_DIR}/test-artifacts/parts_ui)
 set_tests_properties(browser.parts_ui PROPERTIES LABELS browser TIMEOUT 300)
+
+# Robot (issue 15): Eq. 1-2, strategies, fit check, table plane, and the MuJoCo check on boxes.
+canomap_unit_test(robot_unit_tests robot/robot_test.cpp)
+target_link_libraries(robot_unit_tests PRIVATE canomap_robot)
