@@ -7,6 +7,7 @@
 #include <cstdio>
 #include <fstream>
 
+#include "canomap/core/bundle.hpp"
 #include "canomap/core/error.hpp"
 #include "canomap/core/files.hpp"
 #include "canomap/core/frame_spec.hpp"
@@ -23,7 +24,10 @@ using nlohmann::json;
 void addGraspCommand(CLI::App& app, GraspArgs& a) {
   a.grasp = app.add_subcommand("grasp", "Object and part poses (canomap infer's JSON) -> grasp frames (Eq. 1-2), hand-off, URScript programs");
   a.grasp->add_option("POSES", a.poses, "One image's JSON from canomap infer")->required()->check(CLI::ExistingFile);
-  a.grasp->add_option("--model", a.model, "The model file the poses came from (its mesh is measured for the fit check)")->required()->check(CLI::ExistingFile);
+  auto* model = a.grasp->add_option("--model", a.model, "The model file the poses came from (its mesh is measured for the fit check)")->check(CLI::ExistingFile);
+  auto* bundle = a.grasp->add_option("--bundle", a.bundle, "Or the object bundle (poses from another estimator: its canonical frame)")->check(CLI::ExistingDirectory);
+  model->excludes(bundle);
+  bundle->excludes(model);
   a.grasp->add_option("--world-from-camera", a.extrinsics,
                       "Camera-to-world: a JSON file ({\"T_world_cam\": 16 numbers, row-major} or {\"quaternion_wxyz\", \"translation\"}: "
                       "p_world = R p_cam + t, OpenCV camera axes), a frame spec, or 'table' (the table plane fitted to the depth image)")
@@ -139,10 +143,26 @@ void drawFrame(cv::Mat& img, const CameraIntrinsics& K, const Pose& T_cam_world,
 }  // namespace
 
 int runGraspCommand(GraspArgs& a) {
+  if (!a.send.empty() && (a.send.rfind(':') == std::string::npos || a.send.rfind(':') == 0 || a.send.back() == ':'))
+    throw InputError("", "--send", "expected HOST:PORT (a UR controller's script port is 30002), got '" + a.send + "'");
   const fs::path poses_file = a.poses;
   const json doc = readJsonFile(poses_file);
   JsonFields top(doc, poses_file);
-  const ModelFile model = readModelFile(a.model);
+  if (a.model.empty() == a.bundle.empty()) throw InputError("", "--model", "give the model file (--model) or the object bundle (--bundle)");
+  // The object's canonical mesh, from the model file or the bundle.
+  std::vector<ModelObject> objects;
+  std::string mesh_source;
+  if (!a.model.empty()) {
+    objects = readModelFile(a.model).objects;
+    mesh_source = a.model;
+  } else {
+    const ObjectBundle b = ObjectBundle::open(a.bundle);
+    const TriangleMesh m = b.canonicalMesh();
+    ModelObject o;
+    o.name = b.name(), o.diameter_m = b.diameterM(), o.vertex_count = b.vertexCount(), o.vertices = m.vertices, o.faces = m.faces;
+    objects.push_back(std::move(o));
+    mesh_source = a.bundle;
+  }
   // Camera intrinsics from the poses file.
   CameraIntrinsics K;
   {
@@ -168,9 +188,9 @@ int runGraspCommand(GraspArgs& a) {
   const std::string field = "instances[" + std::to_string(pick) + "]";
   const std::string name = inst.value("object_name", "");
   const ModelObject* mo = nullptr;
-  for (const ModelObject& o : model.objects)
+  for (const ModelObject& o : objects)
     if (o.name == name) mo = &o;
-  if (!mo) throw InputError(poses_file, field + ".object_name", "'" + name + "' is not an object of " + a.model);
+  if (!mo) throw InputError(poses_file, field + ".object_name", "'" + name + "' is not the object of " + mesh_source);
   const Pose T_cam_obj = poseFrom4x4(inst.at("object").at("T_cam_obj"), poses_file, field + ".object.T_cam_obj");
 
   Pose T_world_cam;
@@ -274,7 +294,7 @@ int runGraspCommand(GraspArgs& a) {
 
   if (a.viz) {
     const std::string image = doc.value("image", "");
-    cv::Mat img = image.empty() ? cv::Mat() : cv::imread(image, cv::IMREAD_COLOR);
+    cv::Mat img = image.empty() || !fs::exists(image) ? cv::Mat() : cv::imread(image, cv::IMREAD_COLOR);
     if (img.empty()) img = cv::Mat(std::max(1, K.height), std::max(1, K.width), CV_8UC3, cv::Scalar(40, 40, 40));
     const Pose T_cam_world = T_world_cam.inverse();
     const double len = 0.3 * mo->diameter_m;

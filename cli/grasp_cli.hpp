@@ -12,7 +12,7 @@ namespace canomap::cli {
 
 struct GraspArgs {
   CLI::App* grasp = nullptr;
-  std::string poses, model, extrinsics, depth, gripper = "robotiq-2f85", robots, send;
+  std::string poses, model, bundle, extrinsics, depth, gripper = "robotiq-2f85", robots, send;
   std::filesystem::path output;
   double depth_scale_mm = 1.0;
   int instance = -1;

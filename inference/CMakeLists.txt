@@ -11,5 +11,5 @@ add_library(canomap_inference
 target_include_directories(canomap_inference PUBLIC include PRIVATE src)
 target_link_libraries(canomap_inference
   PUBLIC canomap_core
-  PRIVATE canomap_parts canomap_trainer canomap_annotator ${OpenCV_LIBS} BLAS::BLAS TBB::tbb nlohmann_json::nlohmann_json)
+  PRIVATE canomap_robot canomap_parts canomap_trainer canomap_annotator ${OpenCV_LIBS} BLAS::BLAS TBB::tbb nlohmann_json::nlohmann_json)
 target_include_directories(canomap_inference SYSTEM PRIVATE ${OpenCV_INCLUDE_DIRS})

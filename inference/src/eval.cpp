@@ -9,6 +9,7 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <sstream>
+#include <tbb/parallel_for.h>
 
 #include "canomap/annotator/annotate.hpp"
 #include "canomap/core/bundle.hpp"
@@ -21,6 +22,8 @@
 #include "canomap/core/plot.hpp"
 #include "canomap/core/progress.hpp"
 #include "canomap/inference/infer.hpp"
+#include "canomap/robot/grasp.hpp"
+#include "canomap/robot/simulate.hpp"
 #include "estimator.hpp"
 #include "frames.hpp"
 #include "metrics.hpp"
@@ -51,7 +54,57 @@ struct TargetScore {
   std::vector<std::vector<double>> part_err_m;                   // per variant, per part
   std::vector<std::vector<uint8_t>> part_visible;
   std::string frame_name;
+  struct GraspTrial {
+    std::string strategy;
+    bool inferred = true;  // poses from the model, or the ground truth
+    bool planned = false, lifted = false, handed_off = false;
+    std::string note;
+  };
+  std::vector<GraspTrial> grasps;
 };
+
+ObjectObservation observed(const Pose& T_world_obj, const Vertices& object_frame, const Faces& faces, double score) {
+  ObjectObservation o;
+  o.T_world_obj = T_world_obj;
+  o.score = std::clamp(score, 0.0, 1.0);
+  o.vertices.resize(object_frame.rows(), 3);
+  for (Eigen::Index i = 0; i < object_frame.rows(); ++i) o.vertices.row(i) = (T_world_obj * Eigen::Vector3d(object_frame.row(i))).transpose();
+  o.faces = faces;
+  return o;
+}
+
+// Every strategy planned from the inferred observation (when there is one) and from the ground
+// truth, each plan run in MuJoCo against the real (ground-truth, possibly deformed) object.
+std::vector<TargetScore::GraspTrial> graspTrials(const EvalOptions& o, const GripperProfile& g, const ObjectObservation* inferred,
+                                                 const ObjectObservation& truth, const SimObject& real) {
+  std::vector<TargetScore::GraspTrial> trials;
+  for (const std::string& s : o.grasp_strategies)
+    for (bool inf : {true, false}) {
+      TargetScore::GraspTrial t;
+      t.strategy = s, t.inferred = inf;
+      if (inf && !inferred) t.note = "no pose inferred";
+      trials.push_back(t);
+    }
+  tbb::parallel_for(size_t(0), trials.size(), [&](size_t i) {
+    TargetScore::GraspTrial& t = trials[i];
+    if (t.inferred && !inferred) return;
+    GraspOptions go;
+    go.strategy = t.strategy;
+    GraspPlan plan;
+    try {
+      plan = planGrasp(t.inferred ? *inferred : truth, g, go, true);
+    } catch (const InputError& e) {
+      t.note = e.what();
+      return;
+    }
+    t.planned = true;
+    const SimResult r = simulateGrasp(plan, real, g);
+    t.lifted = r.lifted;
+    t.handed_off = r.handed_off;
+    t.note = plan.has_handoff ? r.note : plan.handoff_grasp.note;
+  });
+  return trials;
+}
 
 double median(std::vector<double> v) {
   if (v.empty()) return NAN;
@@ -142,6 +195,7 @@ EvalReport runEval(const EvalOptions& o) {
         gt_objects[i].model_tree = std::make_unique<PointKdTree>(model.objects[i].vertices);
       }
   if (model_index.empty()) throw InputError(objects_file, "objects", "none of the dataset's objects is in the model");
+  const GripperProfile gripper = o.grasp ? gripperProfile(o.grasp_gripper) : GripperProfile{};
   if (o.parts.empty()) {
     std::vector<std::vector<Part>> parts(model.objects.size());
     for (size_t i = 0; i < parts.size(); ++i)
@@ -310,6 +364,24 @@ EvalReport runEval(const EvalOptions& o) {
           s.part_err_m.push_back(pe);
           s.part_visible.push_back(pv);
         }
+        if (o.grasp) {
+          const FrameScene::Target& real_target = gt_scene.targets[size_t(t.gt_id)];
+          SimObject real;
+          real.vertices = real_target.vertices;
+          real.faces = og.dataset->render.faces;
+          real.T_world_obj = real_target.T_world_obj;
+          ObjectObservation truth = observed(spec.T_world_cam * t.T, posed_canonical, mo.faces, 1.0);
+          for (size_t k = 0; k < parts.size(); ++k)
+            truth.parts.push_back({parts[k].name, spec.T_world_cam * gt_centroid[k], true, 1000});
+          std::optional<ObjectObservation> inferred;
+          if (match[g] >= 0 && results[0].instances[size_t(match[g])].ok) {
+            const InstanceResult& inst = results[0].instances[size_t(match[g])];
+            inferred = observed(spec.T_world_cam * inst.T_cam_obj, mo.vertices, mo.faces, inst.score);
+            for (const PartResult& pr : inst.parts)
+              inferred->parts.push_back({pr.name, spec.T_world_cam * pr.T_cam_part.translation(), pr.visible, pr.correspondences});
+          }
+          s.grasps = graspTrials(o, gripper, inferred ? &*inferred : nullptr, truth, real);
+        }
         scores.push_back(std::move(s));
       }
       ++evaluated_frames;
@@ -423,6 +495,36 @@ EvalReport runEval(const EvalOptions& o) {
   breakdown("visible fraction", [](const TargetScore& s) { return s.visib_fract; }, {0, 0.3, 0.5, 0.7, 0.9, 1.01});
   breakdown("visible pixels", [](const TargetScore& s) { return double(s.px_visib); }, {0, 1000, 2500, 5000, 10000, 1e9});
   breakdown("deformed", [](const TargetScore& s) { return s.deformed ? 1.0 : 0.0; }, {0, 0.5, 1.5});
+
+  if (o.grasp) {
+    md << "\n## Grasps, simulated (MuJoCo)\n\nEach target planned with every strategy (robot/, gripper " << gripper.name
+       << ") from the inferred poses and from the ground truth, then run against the real object (ground-truth pose, deformed shape "
+          "where it is deformed): M3 = lifted 10 cm and held 2 s; M4 = then handed off to a second gripper and held 2 s after the first let go. "
+          "Planned: the fit check found a grasp.\n\n";
+    md << "| strategy | poses | kind | targets | planned | M3 | M4 |\n|---|---|---|---|---|---|---|\n";
+    for (const std::string& st : o.grasp_strategies)
+      for (bool inf : {true, false})
+        for (int kind = 1; kind <= 2; ++kind) {
+          int n = 0, planned = 0, lifted = 0, handed = 0;
+          for (const auto* sc : select(kind))
+            for (const auto& t : sc->grasps)
+              if (t.strategy == st && t.inferred == inf) ++n, planned += t.planned, lifted += t.lifted, handed += t.handed_off;
+          if (n == 0) continue;
+          md << "| " << st << " | " << (inf ? "inferred" : "ground truth") << " | " << kinds[kind] << " | " << n << " | " << pct(double(planned) / n) << " | "
+             << pct(double(lifted) / n) << " | " << pct(double(handed) / n) << " |\n";
+          if (st == "best" && inf && kind == 1) report.m3_rigid = double(lifted) / n, report.m4_rigid = double(handed) / n;
+        }
+    std::ostringstream gcsv;
+    gcsv << "scene_id,im_id,gt_id,deformed,strategy,poses,planned,lifted,handed_off,note\n";
+    for (const auto& sc : scores)
+      for (const auto& t : sc.grasps) {
+        std::string note = t.note;
+        std::replace(note.begin(), note.end(), '"', '\'');
+        gcsv << sc.scene_id << "," << sc.im_id << "," << sc.gt_id << "," << int(sc.deformed) << "," << t.strategy << "," << (t.inferred ? "inferred" : "truth")
+             << "," << int(t.planned) << "," << int(t.lifted) << "," << int(t.handed_off) << ",\"" << note << "\"\n";
+      }
+    writeFileAtomic(o.output / "grasps.csv", gcsv.str());
+  }
 
   // Plots: recall curves and error distributions.
   std::vector<Curve> adds_curves, mssd_curves, mspd_curves, rot_curves, tr_curves;

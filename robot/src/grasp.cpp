@@ -271,22 +271,23 @@ GraspPlan planGrasp(const ObjectObservation& seen, const GripperProfile& g, cons
   const Pose carry = plan.T_world_handoff * grasp_tool.inverse();
   Vertices carried(object.vertices.rows(), 3);
   for (Eigen::Index i = 0; i < carried.rows(); ++i) carried.row(i) = (carry * Eigen::Vector3d(object.vertices.row(i))).transpose();
+  // Arm 2 comes in along arm 1's x_g, where arm 1's jaws are thinnest: towards the end of the
+  // object (usually along its major axis) that reaches farthest from arm 1's pads that way.
   const Eigen::Vector3d pads = plan.T_world_handoff.translation();
+  const Eigen::Vector3d x1 = plan.T_world_handoff.linear().col(0);
   Eigen::Vector3d target = Eigen::Vector3d::Zero();
   std::string target_name;
   double best = -1;
   for (const PartObservation& p : object.parts) {
     const Eigen::Vector3d q = carry * p.position;
-    if ((q - pads).norm() > best) best = (q - pads).norm(), target = q, target_name = p.name;
+    if (std::abs((q - pads).dot(x1)) > best) best = std::abs((q - pads).dot(x1)), target = q, target_name = p.name;
   }
-  if (target_name.empty()) {  // no parts: the mesh point farthest from arm 1's pads
+  if (target_name.empty()) {  // no parts: the mesh point reaching farthest along x_g
     for (Eigen::Index i = 0; i < carried.rows(); ++i)
-      if ((carried.row(i).transpose() - pads).norm() > best) best = (carried.row(i).transpose() - pads).norm(), target = carried.row(i).transpose();
-    target_name = "farthest point";
+      if (const double s = std::abs((carried.row(i).transpose() - pads).dot(x1)); s > best) best = s, target = carried.row(i).transpose();
+    target_name = "end of the object";
   }
-  Eigen::Vector3d d = target - pads;
-  d.z() = 0;
-  d = d.norm() > 1e-6 ? d.normalized() : Eigen::Vector3d::UnitX();
+  const Eigen::Vector3d d = (target - pads).dot(x1) >= 0 ? x1 : Eigen::Vector3d(-x1);
   GraspCandidate& c2 = plan.handoff_grasp;
   c2.target = target_name;
   c2.point = target;
@@ -296,6 +297,12 @@ GraspPlan planGrasp(const ObjectObservation& seen, const GripperProfile& g, cons
   c2.B.linear().col(2) = d;            // coming in along -d
   c2.B.translation() = target;
   fitPads(c2, carried, g, o, std::nullopt);
+  // Arm 2's fingertips must stay clear of arm 1's pads (half a pad width from its centre, plus 1 cm).
+  const double tips = (toolAt(c2, 0).translation() - pads).dot(d) - 0.5 * g.finger_length_m;
+  if (c2.fits && tips < 0.5 * g.finger_width_m + 0.01) {
+    c2.fits = false;
+    c2.note = "arm 2's fingertips would reach " + std::to_string(tips) + " m from arm 1's pads: the object is too short for two of these grippers";
+  }
   if (!c2.fits) {
     plan.has_handoff = false;
     c2.note = "hand-off refused: " + c2.note;

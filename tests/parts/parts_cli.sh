@@ -7,8 +7,7 @@ set -u
 CANOMAP=$1 PYTHON=$2 DIR=$3
 HERE=$(cd "$(dirname "$0")" && pwd)
 rm -rf "$DIR" && mkdir -p "$DIR" && cd "$DIR" || exit 1
-failures=0
-fail() { echo "FAIL $*"; failures=$((failures + 1)); }
+source "$HERE/../support/expect_error.sh"
 
 "$CANOMAP" prepare /usr/share/assimp/models/Collada/duck.dae -o duck --diameter 0.12 --vertices 900 -q >/dev/null || exit 1
 "$CANOMAP" prepare /usr/share/assimp/models/Collada/duck.dae -o nosym --name nosym --diameter 0.12 --vertices 600 --no-symmetry -q >/dev/null || exit 1
@@ -57,17 +56,11 @@ PY
 
 # Bad inputs: one line on stderr naming the flag or file, exit != 0, parts.json untouched.
 cp duck/parts.json before.json
-expect_failure() {  # NAME NEEDLE ARGS...
+expect_failure() {  # NAME NEEDLE ARGS...: canomap parts ARGS, and parts.json untouched
   local name=$1 needle=$2
   shift 2
-  "$CANOMAP" parts "$@" > "$name.stdout" 2> "$name.stderr"
-  local rc=$? msg
-  msg=$(cat "$name.stderr")
-  if [ $rc -eq 0 ]; then fail "$name: exit 0"; return; fi
-  if [ "$(wc -l < "$name.stderr")" -ne 1 ]; then fail "$name: not one line on stderr: $msg"; return; fi
-  if ! grep -qF -- "$needle" "$name.stderr"; then fail "$name: '$needle' not in: $msg"; return; fi
-  if ! cmp -s duck/parts.json before.json; then fail "$name: parts.json changed"; cp before.json duck/parts.json; return; fi
-  echo "ok   $name (exit $rc): $msg"
+  expect_error "$name" "$needle" "$CANOMAP" parts "$@" || return
+  if ! cmp -s duck/parts.json before.json; then fail "$name: parts.json changed"; cp before.json duck/parts.json; fi
 }
 expect_failure seed_out_of_range "--seed" add duck --name x --seed 900 --radius 0.01
 expect_failure seed_negative "--seed" add duck --name x --seed -1 --radius 0.01

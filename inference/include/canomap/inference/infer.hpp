@@ -69,12 +69,19 @@ struct EvalOptions {
   PoseOptions pose;
   int threads = 0;
   bool quiet = false;
+  // Simulated grasps (robot/, MuJoCo): every target grasped with each strategy from the inferred
+  // poses and from the ground truth, with a hand-off (M3, M4).
+  bool grasp = false;
+  std::string grasp_gripper = "soft-4finger";  // the paper's kind of gripper
+  std::vector<std::string> grasp_strategies{"mid", "highest", "best"};
 };
 struct EvalReport {
   int images = 0, instances = 0;
   double m1 = 0;                // instances with mask IoU >= 0.5
   double adds_rigid = 0, adds_deformed = 0;  // ADD-S recall at 10% of the diameter (default method)
   double mssd = 0, mspd = 0;    // BOP's average recalls
+  // With grasp: simulated M3 and M4 of the `best` strategy from inferred poses, rigid targets.
+  double m3_rigid = -1, m4_rigid = -1;
 };
 EvalReport runEval(const EvalOptions& options);
 

@@ -1,0 +1,154 @@
+#!/usr/bin/env bash
+# `canomap grasp` end to end on a long box lying on the table (a mesh written here, prepared as a
+# scan would be): a poses file written here, the
+# grasp frames checked (orthonormal, right-handed, Eq. 1-2's z = z_w), the URScript programs parsed
+# by a small grammar, one simulated grasp with hand-off in MuJoCo, --send received by a TCP
+# listener on 127.0.0.1, and bad inputs: one error line naming the flag or file, exit != 0.
+# usage: grasp_cli.sh CANOMAP PYTHON SCRATCH
+set -u
+CANOMAP=$1 PYTHON=$2 DIR=$3
+HERE=$(cd "$(dirname "$0")" && pwd)
+rm -rf "$DIR" && mkdir -p "$DIR" && cd "$DIR" || exit 1
+source "$HERE/../support/expect_error.sh"
+
+# 18 x 5 x 5 cm, each side split into 6 x 6 quads (OFF).
+"$PYTHON" - <<'PY' || exit 1
+import itertools
+n, half = 6, (0.09, 0.025, 0.025)
+v, f, index = [], [], {}
+def vid(p):
+    key = tuple(round(c, 9) for c in p)
+    if key not in index:
+        index[key] = len(v); v.append(key)
+    return index[key]
+for axis in range(3):
+    for sign in (-1, 1):
+        u, w = (axis + 1) % 3, (axis + 2) % 3
+        def point(i, j):
+            p = [0.0] * 3
+            p[axis] = sign * half[axis]; p[u] = (-1 + 2 * i / n) * half[u]; p[w] = (-1 + 2 * j / n) * half[w]
+            return p
+        for i, j in itertools.product(range(n), range(n)):
+            a, b, c, d = vid(point(i, j)), vid(point(i + 1, j)), vid(point(i + 1, j + 1)), vid(point(i, j + 1))
+            f += [(a, b, c), (a, c, d)] if sign > 0 else [(a, c, b), (a, d, c)]
+with open("box.off", "w") as out:
+    out.write(f"OFF\n{len(v)} {len(f)} 0\n")
+    out.writelines(f"{x} {y} {z}\n" for x, y, z in v)
+    out.writelines(f"3 {a} {b} {c}\n" for a, b, c in f)
+PY
+"$CANOMAP" prepare box.off -o box --name box --vertices 1500 -q >/dev/null || exit 1
+"$CANOMAP" parts add box --name left_end --seed-point -0.09,0,0 --radius 0.02 >/dev/null || exit 1
+"$CANOMAP" parts add box --name right_end --seed-point 0.09,0,0 --radius 0.02 >/dev/null || exit 1
+
+# The box on the table (its lowest point at z = 0), seen by a camera 0.6 m away; the poses file
+# as canomap infer writes it.
+"$PYTHON" - <<'PY' || exit 1
+import json, numpy as np
+data = open("box/canonical.ply", "rb").read()
+head, body = data.split(b"end_header\n", 1)
+lines = head.decode().splitlines()
+n = int([l for l in lines if l.startswith("element vertex")][0].split()[-1])
+props, inside = [], False
+for l in lines:
+    if l.startswith("element"): inside = l.startswith("element vertex")
+    elif l.startswith("property") and inside: props.append(l.split()[1])
+fmt = {"float": "<f4", "double": "<f8", "int": "<i4", "uchar": "u1"}
+v = np.frombuffer(body[: n * sum(np.dtype(fmt[t]).itemsize for t in props)], dtype=np.dtype([(f"p{i}", fmt[t]) for i, t in enumerate(props)]))
+xyz = np.stack([v["p0"], v["p1"], v["p2"]], 1).astype(float)
+def look_at(eye, target):
+    z = target - eye; z /= np.linalg.norm(z)
+    x = np.cross(z, [0, 0, 1.0]); x /= np.linalg.norm(x)
+    y = np.cross(z, x)
+    T = np.eye(4); T[:3, :3] = np.stack([x, y, z], 1); T[:3, 3] = eye
+    return T
+T_world_cam = look_at(np.array([0.35, -0.3, 0.45]), np.array([0.0, 0.0, 0.03]))
+# Rotated 0.5 rad about the vertical.
+c, s = np.cos(0.5), np.sin(0.5)
+T_world_obj = np.eye(4); T_world_obj[:3, :3] = [[c, -s, 0], [s, c, 0], [0, 0, 1]]
+T_world_obj[2, 3] = -(xyz @ T_world_obj[:3, :3].T)[:, 2].min()
+T_cam_obj = np.linalg.inv(T_world_cam) @ T_world_obj
+parts = []
+for p in json.load(open("box/parts.json"))["parts"]:
+    centroid = xyz[p["vertices"]].mean(0)
+    T = T_cam_obj.copy(); T[:3, 3] = T_cam_obj[:3, :3] @ centroid + T_cam_obj[:3, 3]
+    parts.append({"name": p["name"], "T_cam_part": T.tolist(), "visible": True, "n_correspondences": 120})
+json.dump({"image": "none.png", "camera": {"K": [[500, 0, 319.5], [0, 500, 239.5], [0, 0, 1]], "width": 640, "height": 480},
+           "instances": [{"obj_id": 1, "object_name": "box", "object": {"found": True, "T_cam_obj": T_cam_obj.tolist(), "score": 0.9}, "parts": parts}]},
+          open("poses.json", "w"))
+json.dump({"T_world_cam": T_world_cam.reshape(-1).tolist()}, open("extrinsics.json", "w"))
+q = np.array([1.0, 0, 0, 0])
+json.dump({"quaternion_wxyz": [1, 0, 0, 0], "translation": [0, 0, 0.5]}, open("quat.json", "w"))
+json.dump({"T_world_cam": [[1, 0, 0, 0], [0, 2, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]]}, open("not_rigid.json", "w"))
+PY
+
+"$CANOMAP" grasp poses.json --bundle box --world-from-camera extrinsics.json --strategy best --handoff --simulate --viz -o out > grasp.log 2>&1 || fail "grasp: $(cat grasp.log)"
+cat grasp.log
+"$PYTHON" - <<'PY' || fail "grasp.json"
+import json, numpy as np
+g = json.load(open("out/grasp.json"))
+B = np.array(g["grasp"]["B_world"])
+R = B[:3, :3]
+assert np.allclose(R.T @ R, np.eye(3), atol=1e-9) and abs(np.linalg.det(R) - 1) < 1e-9, "B not a rotation"
+assert np.allclose(R[:, 2], [0, 0, 1], atol=1e-12), "Eq. 2: z = z_w"
+assert abs(R[2, 0]) < 1e-12, "Eq. 1: x_g is horizontal"
+# x_g is the object's x axis projected on the table (the canonical x lies in the table plane here).
+T_wo = np.array(g["T_world_obj"])
+x_o = T_wo[:3, 0] - T_wo[2, 0] * np.array([0, 0, 1.0])
+assert np.allclose(R[:, 0], x_o / np.linalg.norm(x_o), atol=1e-9) or g["grasp"]["degenerate_axis"]
+for arm in g["arms"]:
+    for w in arm["waypoints"]:
+        T = np.array(w["T_world_tool"]); Rb = np.array(w["T_base_tool"])
+        assert np.allclose(T[:3, :3].T @ T[:3, :3], np.eye(3), atol=1e-9)
+        assert np.allclose(np.array(arm["T_world_base"]) @ Rb, T, atol=1e-9), "base frame inconsistent"
+names = [w["name"] for w in g["arms"][0]["waypoints"]]
+assert names[:4] == ["approach", "pregrasp", "grasp", "lift"], names
+assert g["grasp"]["fits"] and g["grasp"]["width_m"] < 0.085
+sim = g["simulation"]
+assert sim["lifted"], sim
+print("grasp.json: frames orthonormal, Eq. 1-2 hold; simulated:", sim)
+PY
+test -s out/grasp.png || fail "no grasp.png"
+test -s out/scene.xml || fail "no scene.xml"
+for arm in arm1 arm2; do
+  "$PYTHON" "$HERE/check_urscript.py" "out/$arm.script" || fail "$arm.script does not parse"
+done
+
+# --send: a listener on 127.0.0.1 records what arrives; it must be arm1.script, byte for byte.
+"$PYTHON" - <<'PY' &
+import socket
+s = socket.socket(); s.bind(("127.0.0.1", 0)); s.listen(1)
+open("port", "w").write(str(s.getsockname()[1]))
+c, _ = s.accept()
+data = b""
+while True:
+    b = c.recv(65536)
+    if not b: break
+    data += b
+open("received.script", "wb").write(data)
+PY
+LISTENER=$!
+for _ in $(seq 50); do [ -s port ] && break; sleep 0.1; done
+"$CANOMAP" grasp poses.json --bundle box --world-from-camera quat.json -o sent --send "127.0.0.1:$(cat port)" >/dev/null 2>&1 || fail "--send"
+wait $LISTENER
+cmp -s received.script sent/arm1.script || fail "--send: the listener did not receive arm1.script"
+# Nothing is sent without --send: no connection attempt is made (no listener, and it still succeeds).
+"$CANOMAP" grasp poses.json --bundle box --world-from-camera quat.json -o unsent >/dev/null 2>&1 || fail "grasp without --send"
+
+expect_failure() { local name=$1 needle=$2; shift 2; expect_error "$name" "$needle" "$CANOMAP" grasp "$@"; }
+expect_failure not_rigid "not_rigid.json" poses.json --bundle box --world-from-camera not_rigid.json -o x1
+expect_failure no_extrinsics "missing.json" poses.json --bundle box --world-from-camera missing.json -o x2
+expect_failure bad_strategy "--strategy" poses.json --bundle box --world-from-camera extrinsics.json --strategy sideways -o x3
+expect_failure unknown_part "no part 'tail'" poses.json --bundle box --world-from-camera extrinsics.json --strategy part:tail -o x4
+expect_failure mid_missing "--strategy" poses.json --bundle box --world-from-camera extrinsics.json --strategy mid -o x5
+expect_failure bad_gripper "--gripper" poses.json --bundle box --world-from-camera extrinsics.json --gripper nonesuch -o x6
+echo '{"name": "g", "max_aperture_m": -1}' > bad_gripper.json
+expect_failure bad_gripper_file "bad_gripper.json" poses.json --bundle box --world-from-camera extrinsics.json --gripper bad_gripper.json -o x7
+expect_failure no_mesh "--model" poses.json --world-from-camera extrinsics.json -o x8
+expect_failure bad_send "--send" poses.json --bundle box --world-from-camera extrinsics.json -o x9 --send nohostport
+expect_failure refused_send "127.0.0.1:1" poses.json --bundle box --world-from-camera extrinsics.json -o x10 --send 127.0.0.1:1
+expect_failure table_without_depth "--world-from-camera" poses.json --bundle box --world-from-camera table -o x11
+head -c 100 poses.json > truncated.json
+expect_failure truncated "truncated.json" truncated.json --bundle box --world-from-camera extrinsics.json -o x12
+
+if [ $failures -ne 0 ]; then echo "$failures failure(s)"; exit 1; fi
+echo "grasp_cli: OK"
