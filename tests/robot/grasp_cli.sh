@@ -108,6 +108,30 @@ assert sim["lifted"], sim
 print("grasp.json: frames orthonormal, Eq. 1-2 hold; simulated:", sim)
 PY
 test -s out/grasp.png || fail "no grasp.png"
+
+# --world-from-camera table: the table plane fitted to a depth image (16-bit PNG, mm) rendered
+# here for the same camera recovers the world's vertical and the camera's height.
+"$PYTHON" - <<'PY' || fail "depth image"
+import json, numpy as np, png
+T = np.array(json.load(open("extrinsics.json"))["T_world_cam"]).reshape(4, 4)
+K = np.array(json.load(open("poses.json"))["camera"]["K"])
+u, v = np.meshgrid(np.arange(640), np.arange(480))
+rays = np.stack([(u - K[0, 2]) / K[0, 0], (v - K[1, 2]) / K[1, 1], np.ones_like(u, dtype=float)], -1)
+dirs = rays @ T[:3, :3].T
+t = -T[2, 3] / dirs[..., 2]  # z-depth to the plane z = 0 (rays have z = 1 in the camera)
+depth = np.where(t > 0, np.round(t * 1000), 0).astype(np.uint16)
+png.from_array(depth.tolist(), "L;16").save("depth.png")
+PY
+"$CANOMAP" grasp poses.json --bundle box --world-from-camera table --depth depth.png -o table > table.log 2>&1 || fail "table: $(cat table.log)"
+"$PYTHON" - <<'PY' || fail "table plane"
+import json, numpy as np
+true = np.array(json.load(open("extrinsics.json"))["T_world_cam"]).reshape(4, 4)
+fit = np.array(json.load(open("table/grasp.json"))["T_world_cam"])
+up_true, up_fit = true[2, :3], fit[2, :3]  # the world's z in camera coordinates
+assert np.degrees(np.arccos(np.clip(up_true @ up_fit, -1, 1))) < 0.5, (up_true, up_fit)
+assert abs(fit[2, 3] - true[2, 3]) < 0.003, (fit[2, 3], true[2, 3])
+print(f"table plane: vertical within {np.degrees(np.arccos(np.clip(up_true @ up_fit, -1, 1))):.3f} deg, camera height {fit[2, 3]:.4f} m (true {true[2, 3]:.4f})")
+PY
 test -s out/scene.xml || fail "no scene.xml"
 for arm in arm1 arm2; do
   "$PYTHON" "$HERE/check_urscript.py" "out/$arm.script" || fail "$arm.script does not parse"
