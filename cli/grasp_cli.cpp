@@ -45,7 +45,7 @@ void addGraspCommand(CLI::App& app, GraspArgs& a) {
   a.grasp->add_option("--lift", a.options.lift_m, "Lift height, metres")->check(CLI::Range(0.0, 1.0))->capture_default_str();
   a.grasp->add_option("-o,--output", a.output, "Folder for grasp.json and one URScript program per arm")->required();
   a.grasp->add_flag("--viz", a.viz, "Draw the grasp frames on the image (grasp.png)");
-  a.grasp->add_flag("--simulate", a.simulate, "Check the plan in MuJoCo, with the object at the estimated pose (sim.json, scene.xml)");
+  a.grasp->add_flag("--simulate", a.simulate, "Check the plan in MuJoCo, with the object at the estimated pose (grasp.json simulation, scene.xml)");
   a.grasp->add_flag("--sim-trace", a.sim_trace, "With --simulate: print the object's and the gripper's positions every 0.1 s");
   a.grasp->add_option("--send", a.send, "Send arm 1's program to a UR controller's script port HOST:PORT (never done without this flag)");
 }

@@ -147,6 +147,15 @@ int runPartsCommand(const PartsArgs& a) {
     if (symmetry.empty()) throw InputError(bundle.dir() / "object.json", "symmetry", "the bundle has no symmetry map (prepared with --no-symmetry)");
     const std::string as = a.as.empty() ? mirroredName(a.name) : a.as;
     checkPartName(as, "", "--as");
+    // The map keeps vertices it found no partner for where they are: a seed off the mirror plane
+    // that maps to itself has no counterpart, and its "mirror" would be the part again.
+    const TriangleMesh canonical = bundle.canonicalMesh();
+    for (int32_t seed : source->seed_vertices) {
+      const double off = std::abs(canonical.vertices(seed, bundle.mirrorAxis()) - bundle.mirrorOffset());
+      if (symmetry[size_t(seed)] == seed && off > 0.02 * bundle.diameterM())
+        throw InputError(bundle.dir() / "symmetry.npy", "", "the symmetry map sends seed " + std::to_string(seed) + " (" + std::to_string(off) +
+                                                               " m from the mirror plane) to itself: no counterpart; add it with `parts add --seed-point`");
+    }
     part = mirrorPart(*source, as, symmetry, *bundle.geodesics());
   }
   if (PartDefinition* existing = set.find(part.name)) {

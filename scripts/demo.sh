@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # The whole pipeline on the bundled default object, at small scale: the stages that exist so far
-# (prepare, parts, generate, annotate, train, export, infer, eval).
+# (prepare, parts, generate, annotate, train, export, infer, eval, grasp).
 set -euo pipefail
 BUILD=${1:-build}
 cd "$(dirname "$0")/.."
@@ -41,9 +41,18 @@ rm -rf "$OUT/infer"
 echo
 echo "== canomap eval $OUT/duck.cmap $OUT/data -o $OUT/eval (scored on its own training frames: a smoke test, not a measurement)"
 rm -rf "$OUT/eval"
-"$BUILD/cli/canomap" eval "$OUT/duck.cmap" "$OUT/data" -o "$OUT/eval" --default-only --parts "$OUT/duck/parts.json"
+"$BUILD/cli/canomap" eval "$OUT/duck.cmap" "$OUT/data" -o "$OUT/eval" --default-only --parts "$OUT/duck/parts.json" --grasp
+echo
+echo "== canomap grasp: frame 0's duck, the extrinsics from its frame spec, a hand-off, checked in MuJoCo"
+rm -rf "$OUT/grasp"
+POSES=$(ls "$OUT/infer"/*.json | head -1)
+if ! "$BUILD/cli/canomap" grasp "$POSES" --model "$OUT/duck.cmap" --world-from-camera "$OUT/data/train_pbr/000000/canomap/specs/000000.json" \
+    --gripper soft-4finger --handoff --viz --simulate -o "$OUT/grasp"; then
+  echo "(no grasp: the model of this 40-step demonstration may not have found the duck)"
+fi
 echo
 echo "parts: $OUT/duck/parts.json, $OUT/parts.png"
 echo "images: $OUT/data/train_pbr/000000/rgb/, masks: mask_visib/, canonical vertices: canomap/vertex/"
 echo "training: $OUT/run/curves.png, $OUT/run/val_canonical_map.png; model: $OUT/duck.cmap, $OUT/duck.onnx"
+echo "grasp: $OUT/grasp/grasp.json, $OUT/grasp/arm1.script, $OUT/grasp/grasp.png; simulated M3/M4: $OUT/eval/report.md"
 echo "inference: $OUT/infer/*.json, $OUT/infer/results.csv (BOP19), $OUT/infer/viz/*.png; evaluation: $OUT/eval/report.md"

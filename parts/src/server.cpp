@@ -298,6 +298,8 @@ class PartsServer {
                {"max_parts", kMaxParts},
                {"max_seeds_per_part", kMaxSeedsPerPart},
                {"has_symmetry", !symmetry_.empty()},
+               {"mirror_axis", symmetry_.empty() ? -1 : bundle_.mirrorAxis()},
+               {"mirror_offset_m", symmetry_.empty() ? 0.0 : bundle_.mirrorOffset()},
                {"canonical", {{"vertices", canonical_.vertexCount()}, {"faces", canonical_.faceCount()}}},
                {"render", {{"vertices", render.vertexCount()}, {"faces", render.faceCount()}, {"has_uv", render.hasUv()},
                            {"groups", groups}, {"materials", materials}}}};

@@ -293,6 +293,15 @@ function mirror(i) {
   const problem = nameProblem(name, -1);
   if (problem) { message(`cannot mirror ${p.name}: ${problem}`, 'error'); return; }
   const seeds = p.seed_vertices.map((s) => state.symmetry[s]);
+  // The map keeps vertices without a partner where they are (as `canomap parts mirror` checks too).
+  const o = state.object;
+  for (const s of p.seed_vertices) {
+    const off = Math.abs(state.canonical[3 * s + o.mirror_axis] - o.mirror_offset_m);
+    if (state.symmetry[s] === s && off > 0.02 * o.diameter_m) {
+      message(`cannot mirror ${p.name}: the symmetry map sends seed ${s} (${off.toFixed(3)} m from the mirror plane) to itself; pick the counterpart by hand`, 'error');
+      return;
+    }
+  }
   state.parts.push({ name, seed_vertices: seeds, geodesic_radius_m: p.geodesic_radius_m, color: '' });
   state.editing = state.parts.length - 1;
   setDirty(true);
