@@ -208,9 +208,15 @@ int runGraspCommand(GraspArgs& a) {
       dm.resize(d16.pixels.size());
       for (size_t i = 0; i < dm.size(); ++i) dm[i] = float(d16.pixels[i] * a.depth_scale_mm * 1e-3);
     }
-    const PlaneFit fit = fitTablePlane(dm, K, T_cam_obj.translation());
+    // Around the object (its box grown by its size on every side): the table it lies on.
+    std::vector<int> window;
+    if (inst.contains("bbox") && inst["bbox"].is_array() && inst["bbox"].size() == 4) {
+      const int x = inst["bbox"][0].get<int>(), y = inst["bbox"][1].get<int>(), w = inst["bbox"][2].get<int>(), h = inst["bbox"][3].get<int>();
+      window = {x - w, y - h, x + 2 * w, y + 2 * h};
+    }
+    const PlaneFit fit = fitTablePlane(dm, K, T_cam_obj.translation(), 1, 0.004, 0.2, window);
     T_world_cam = fit.T_world_cam;
-    extrinsics_info = {{"source", "table plane fitted to " + depth.string()}, {"inlier_fraction", fit.inlier_fraction}, {"rms_m", fit.rms_m}};
+    extrinsics_info = {{"source", "table plane fitted to " + depth.string()}, {"window_px", window}, {"inlier_fraction", fit.inlier_fraction}, {"rms_m", fit.rms_m}};
   } else {
     T_world_cam = readExtrinsics(a.extrinsics);
     extrinsics_info = {{"source", a.extrinsics}};

@@ -325,12 +325,16 @@ GraspPlan planGrasp(const ObjectObservation& seen, const GripperProfile& g, cons
 }
 
 PlaneFit fitTablePlane(const std::vector<float>& depth_m, const CameraIntrinsics& cam, const Eigen::Vector3d& anchor, uint64_t seed, double thr,
-                       double min_fraction) {
+                       double min_fraction, const std::vector<int>& window) {
   if (depth_m.size() != size_t(cam.width) * size_t(cam.height)) throw Error("fitTablePlane: depth size differs from the camera's");
   std::vector<Eigen::Vector3d> pts;
-  const int stride = std::max(1, std::min(cam.width, cam.height) / 120);
-  for (int v = 0; v < cam.height; v += stride)
-    for (int u = 0; u < cam.width; u += stride) {
+  int x0 = 0, y0 = 0, x1 = cam.width, y1 = cam.height;
+  if (window.size() == 4)
+    x0 = std::clamp(window[0], 0, cam.width), y0 = std::clamp(window[1], 0, cam.height), x1 = std::clamp(window[2], x0, cam.width),
+    y1 = std::clamp(window[3], y0, cam.height);
+  const int stride = std::max(1, std::min(x1 - x0, y1 - y0) / 120);
+  for (int v = y0; v < y1; v += stride)
+    for (int u = x0; u < x1; u += stride) {
       const float z = depth_m[size_t(v) * cam.width + u];
       if (z > 0 && std::isfinite(z)) pts.push_back(cam.rayDirection(u, v) * double(z));
     }

@@ -114,8 +114,10 @@ struct PlaneFit {
   Eigen::Vector4d plane_cam = Eigen::Vector4d::Zero();  // n.x + d = 0 in the camera frame, |n| = 1
   double inlier_fraction = 0, rms_m = 0;
 };
+// `window` (x0, y0, x1, y1, pixels; empty: the whole image): where to look, e.g. around the object,
+// so that a floor or a wall further away does not win.
 PlaneFit fitTablePlane(const std::vector<float>& depth_m, const CameraIntrinsics& camera, const Eigen::Vector3d& anchor_cam, uint64_t seed = 1,
-                       double threshold_m = 0.004, double min_inlier_fraction = 0.2);
+                       double threshold_m = 0.004, double min_inlier_fraction = 0.2, const std::vector<int>& window = {});
 
 // UR robot programs (URScript) for one arm: poses in the arm's base frame, `p[x, y, z, rx, ry, rz]`
 // with an axis-angle rotation, movej to the approach pose then movel, gripper hooks that a user
