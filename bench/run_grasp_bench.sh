@@ -21,6 +21,6 @@ C="$BUILD/cli/canomap"
 "$C" parts render "$BUNDLE" "$P" -o "$OUT/parts.png" >/dev/null
 for g in soft-4finger robotiq-2f85; do
   "$C" eval "$MODEL" "$DATA" -o "$OUT/$g" --parts "$P" --default-only --max-images "$FRAMES" --grasp --grasp-gripper "$g" \
-    --grasp-strategies mid,highest,best,part:head,part:left_hand --quiet
+    --grasp-strategies mid,highest,best --quiet
   sed -n '/^## Grasps/,/^## Plots/p' "$OUT/$g/report.md" | grep '^|'
 done

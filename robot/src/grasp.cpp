@@ -80,7 +80,10 @@ void fitPads(GraspCandidate& c, const Vertices& vertices, const GripperProfile& 
     return;
   }
   const double top = column.z_max, bottom = column.z_min;
-  double h = std::max(0.5 * (top + bottom), top - 0.5 * L);  // pads' centre height in B's z; palm above the top
+  // Pads' centre along B's z: from above, centred on the object's extent (palm above its top);
+  // from the side (arm 2 at the hand-off, no table), as far out as the palm allows, away from
+  // arm 1's jaws.
+  double h = floor_z ? std::max(0.5 * (top + bottom), top - 0.5 * L) : top - 0.5 * L;
   if (floor_z) {
     // Fingertips above the table: z_world(h - L/2) >= table + clearance (B's z is z_w here).
     const double min_h = *floor_z + o.table_clearance_m + 0.5 * L - c.B.translation().z();
@@ -210,7 +213,7 @@ GraspPlan planGrasp(const ObjectObservation& seen, const GripperProfile& g, cons
     return object.score * (p.visible ? 1.0 : 0.5) * std::min(1.0, 0.2 + p.correspondences / 40.0);
   };
 
-  GraspPlan plan;
+  GraspPlan base;
   const std::string& s = o.strategy;
   if (s == "mid" || s == "best") {
     Eigen::Vector3d mean = Eigen::Vector3d::Zero();
@@ -218,7 +221,7 @@ GraspPlan planGrasp(const ObjectObservation& seen, const GripperProfile& g, cons
     double conf = 0;
     for (const std::string& name : o.mid_parts)
       if (const PartObservation* p = findPart(name)) mean += p->position, conf += partConfidence(*p), ++n;
-    if (n == int(o.mid_parts.size())) plan.candidates.push_back(candidate("mid", mean / n, conf / n));
+    if (n == int(o.mid_parts.size())) base.candidates.push_back(candidate("mid", mean / n, conf / n));
     else if (s == "mid") {
       std::string want;
       for (const auto& m : o.mid_parts) want += (want.empty() ? "" : ", ") + m;
@@ -230,98 +233,140 @@ GraspPlan planGrasp(const ObjectObservation& seen, const GripperProfile& g, cons
     for (const PartObservation& p : object.parts)
       if (!top || p.position.z() > top->position.z()) top = &p;
     if (!top) throw InputError("", "--strategy", "highest needs parts; the poses have none (infer --parts parts.json)");
-    plan.candidates.push_back(candidate(top->name, top->position, partConfidence(*top)));
+    base.candidates.push_back(candidate(top->name, top->position, partConfidence(*top)));
   } else if (s.rfind("part:", 0) == 0) {
     const PartObservation* p = findPart(s.substr(5));
     if (!p) throw InputError("", "--strategy", "no part '" + s.substr(5) + "' in the poses (they have " + have + ")");
-    plan.candidates.push_back(candidate(p->name, p->position, partConfidence(*p)));
+    base.candidates.push_back(candidate(p->name, p->position, partConfidence(*p)));
   } else if (s == "best") {
-    for (const PartObservation& p : object.parts) plan.candidates.push_back(candidate(p.name, p.position, partConfidence(p)));
-    plan.candidates.push_back(candidate("centre", centroid, object.score));
+    for (const PartObservation& p : object.parts) base.candidates.push_back(candidate(p.name, p.position, partConfidence(p)));
+    base.candidates.push_back(candidate("centre", centroid, object.score));
   } else if (s != "mid") {
     throw InputError("", "--strategy", "'" + s + "': expected mid, highest, part:NAME or best");
   }
   const GraspCandidate* chosen = nullptr;
-  for (const GraspCandidate& c : plan.candidates)
+  for (const GraspCandidate& c : base.candidates)
     if (c.fits && (!chosen || c.score > chosen->score)) chosen = &c;
   if (!chosen) {
     std::string why;
-    for (const GraspCandidate& c : plan.candidates) why += (why.empty() ? "" : "; ") + c.target + ": " + c.note;
+    for (const GraspCandidate& c : base.candidates) why += (why.empty() ? "" : "; ") + c.target + ": " + c.note;
     throw InputError("", "--strategy", "no grasp fits the " + g.name + " (" + why + ")");
   }
-  plan.grasp = *chosen;
+  // Arm 1's waypoints and, with a hand-off, arm 2's, for one of the candidates.
+  auto build = [&](const GraspCandidate& chosen_grasp) {
+    GraspPlan plan = base;
+    plan.grasp = chosen_grasp;
 
-  const Eigen::Vector3d z_w = Eigen::Vector3d::UnitZ();
-  ArmWaypoints& a1 = plan.arm1;
-  a1.arm = "arm1";
-  const Pose grasp_tool = toolAt(plan.grasp, 0);
-  a1.poses = {{"approach", toolAt(plan.grasp, o.approach_m)}, {"pregrasp", toolAt(plan.grasp, o.pregrasp_m)}, {"grasp", grasp_tool}};
-  a1.gripper.push_back({2, "close"});
-  Pose lift = grasp_tool;
-  lift.translation() += o.lift_m * z_w;
-  a1.poses.push_back({"lift", lift});
-  if (!handoff) return plan;
+    const Eigen::Vector3d z_w = Eigen::Vector3d::UnitZ();
+    ArmWaypoints& a1 = plan.arm1;
+    a1.arm = "arm1";
+    const Pose grasp_tool = toolAt(plan.grasp, 0);
+    a1.poses = {{"approach", toolAt(plan.grasp, o.approach_m)}, {"pregrasp", toolAt(plan.grasp, o.pregrasp_m)}, {"grasp", grasp_tool}};
+    a1.gripper.push_back({2, "close"});
+    Pose lift = grasp_tool;
+    lift.translation() += o.lift_m * z_w;
+    a1.poses.push_back({"lift", lift});
+    if (!handoff) return plan;
 
-  // Hand-off: arm 1 carries its tool frame to the hand-off position (same orientation); arm 2
-  // grasps the part farthest from arm 1's pads, coming in sideways, away from arm 1.
-  plan.has_handoff = true;
-  plan.T_world_handoff = grasp_tool;
-  plan.T_world_handoff.translation() = o.handoff_position;
-  a1.poses.push_back({"handoff", plan.T_world_handoff});
-  const Pose carry = plan.T_world_handoff * grasp_tool.inverse();
-  Vertices carried(object.vertices.rows(), 3);
-  for (Eigen::Index i = 0; i < carried.rows(); ++i) carried.row(i) = (carry * Eigen::Vector3d(object.vertices.row(i))).transpose();
-  // Arm 2 comes in along arm 1's x_g, where arm 1's jaws are thinnest: towards the end of the
-  // object (usually along its major axis) that reaches farthest from arm 1's pads that way.
-  const Eigen::Vector3d pads = plan.T_world_handoff.translation();
-  const Eigen::Vector3d x1 = plan.T_world_handoff.linear().col(0);
-  Eigen::Vector3d target = Eigen::Vector3d::Zero();
-  std::string target_name;
-  double best = -1;
-  for (const PartObservation& p : object.parts) {
-    const Eigen::Vector3d q = carry * p.position;
-    if (std::abs((q - pads).dot(x1)) > best) best = std::abs((q - pads).dot(x1)), target = q, target_name = p.name;
-  }
-  if (target_name.empty()) {  // no parts: the mesh point reaching farthest along x_g
-    for (Eigen::Index i = 0; i < carried.rows(); ++i)
-      if (const double s = std::abs((carried.row(i).transpose() - pads).dot(x1)); s > best) best = s, target = carried.row(i).transpose();
-    target_name = "end of the object";
-  }
-  const Eigen::Vector3d d = (target - pads).dot(x1) >= 0 ? x1 : Eigen::Vector3d(-x1);
-  GraspCandidate& c2 = plan.handoff_grasp;
-  c2.target = target_name;
-  c2.point = target;
-  c2.confidence = object.score;
-  c2.B.linear().col(0) = z_w;          // pads' width vertical,
-  c2.B.linear().col(1) = d.cross(z_w);  // fingers closing horizontally,
-  c2.B.linear().col(2) = d;            // coming in along -d
-  c2.B.translation() = target;
-  fitPads(c2, carried, g, o, std::nullopt);
-  // Arm 2's fingertips must stay clear of arm 1's pads (half a pad width from its centre, plus 1 cm).
-  const double tips = (toolAt(c2, 0).translation() - pads).dot(d) - 0.5 * g.finger_length_m;
-  if (c2.fits && tips < 0.5 * g.finger_width_m + 0.01) {
-    c2.fits = false;
-    c2.note = "arm 2's fingertips would reach " + std::to_string(tips) + " m from arm 1's pads: the object is too short for two of these grippers";
-  }
-  if (!c2.fits) {
-    plan.has_handoff = false;
-    c2.note = "hand-off refused: " + c2.note;
+    // Hand-off: arm 1 carries its tool frame to the hand-off position (same orientation); arm 2
+    // grasps the part farthest from arm 1's pads, coming in sideways, away from arm 1.
+    plan.has_handoff = true;
+    plan.T_world_handoff = grasp_tool;
+    plan.T_world_handoff.translation() = o.handoff_position;
+    a1.poses.push_back({"handoff", plan.T_world_handoff});
+    const Pose carry = plan.T_world_handoff * grasp_tool.inverse();
+    Vertices carried(object.vertices.rows(), 3);
+    for (Eigen::Index i = 0; i < carried.rows(); ++i) carried.row(i) = (carry * Eigen::Vector3d(object.vertices.row(i))).transpose();
+    // Arm 2 comes in sideways, towards a part or a point of the surface, its
+    // fingers closing horizontally. Of the grasps that fit and keep its fingertips clear of arm 1's
+    // jaws (their extent in that direction plus 1 cm), the one nearest the centre of mass wins: far
+    // from it the object turns out of the pads when arm 1 lets go.
+    const Eigen::Vector3d pads = plan.T_world_handoff.translation();
+    const Eigen::Vector3d x1 = plan.T_world_handoff.linear().col(0), y1 = plan.T_world_handoff.linear().col(1);
+    const Eigen::Vector3d com = carry * centroid;
+    std::vector<std::pair<std::string, Eigen::Vector3d>> targets;
+    for (const PartObservation& p : object.parts) targets.push_back({p.name, carry * p.position});
+    {  // and farthest-point samples of the surface: the object's ends, which parts may not cover
+      std::vector<double> d2(size_t(carried.rows()), INFINITY);
+      Eigen::Index next = 0;
+      for (int k = 0; k < 24 && carried.rows() > 0; ++k) {
+        targets.push_back({"surface point", carried.row(next).transpose()});
+        Eigen::Index far = 0;
+        for (Eigen::Index i = 0; i < carried.rows(); ++i) {
+          d2[size_t(i)] = std::min(d2[size_t(i)], (carried.row(i) - carried.row(next)).squaredNorm());
+          if (d2[size_t(i)] > d2[size_t(far)]) far = i;
+        }
+        next = far;
+      }
+    }
+    GraspCandidate& c2 = plan.handoff_grasp;
+    bool found = false;
+    std::string why;
+    for (const auto& [name, q] : targets) {
+      Eigen::Vector3d d = q - pads;
+      d.z() = 0;
+      if (d.norm() < 1e-6) continue;
+      d.normalize();
+      GraspCandidate c;
+      c.target = name;
+      c.point = q;
+      c.confidence = object.score;
+      c.B.linear().col(0) = z_w;          // pads' width vertical,
+      c.B.linear().col(1) = d.cross(z_w);  // fingers closing horizontally,
+      c.B.linear().col(2) = d;            // coming in along -d
+      c.B.translation() = q;
+      fitPads(c, carried, g, o, std::nullopt);
+      const double reach1 = std::abs(d.dot(x1)) * 0.5 * g.finger_width_m + std::abs(d.dot(y1)) * (0.5 * g.max_aperture_m + g.finger_thickness_m);
+      const double tips = (toolAt(c, 0).translation() - pads).dot(d) - 0.5 * g.finger_length_m;
+      if (c.fits && tips < reach1 + 0.01) {
+        c.fits = false;
+        c.note = "arm 2's fingertips would come within " + std::to_string(tips - reach1) + " m of arm 1's jaws";
+      }
+      if (!c.fits) {
+        why += (why.empty() ? "" : "; ") + name + ": " + c.note;
+        continue;
+      }
+      c.score = -(toolAt(c, 0).translation() - com).norm();
+      if (!found || c.score > c2.score) c2 = c, found = true;
+    }
+    if (!found) {
+      plan.has_handoff = false;
+      c2 = GraspCandidate{};
+      c2.note = "hand-off refused: " + (why.empty() ? std::string("no target") : why);
+      return plan;
+    }
+    const Eigen::Vector3d d = c2.B.linear().col(2);
+    ArmWaypoints& a2 = plan.arm2;
+    a2.arm = "arm2";
+    const Pose grasp2 = toolAt(c2, 0);
+    a2.poses = {{"approach", toolAt(c2, o.approach_m)}, {"pregrasp", toolAt(c2, o.pregrasp_m)}, {"grasp", grasp2}};
+    a2.gripper.push_back({2, "close"});
+    Pose retreat2 = grasp2;
+    retreat2.translation() += o.lift_m * d;
+    a2.poses.push_back({"retreat", retreat2});
+    // Arm 1 lets go once arm 2 holds, then backs off upwards.
+    a1.gripper.push_back({a1.poses.size() - 1, "open"});
+    Pose retreat1 = plan.T_world_handoff;
+    retreat1.translation() += o.pregrasp_m * z_w;
+    a1.poses.push_back({"retreat", retreat1});
     return plan;
+  };
+  GraspPlan first = build(*chosen);
+  if (!handoff || first.has_handoff || s != "best") return first;
+  // `best` with a hand-off: the best-scoring arm 1 grasp that leaves arm 2 a grasp too (one end
+  // of a long object, the other end handed over).
+  std::vector<const GraspCandidate*> order;
+  for (const GraspCandidate& c : base.candidates)
+    if (c.fits && &c != chosen) order.push_back(&c);
+  std::sort(order.begin(), order.end(), [](const GraspCandidate* a, const GraspCandidate* b) { return a->score > b->score; });
+  for (const GraspCandidate* c : order) {
+    GraspPlan p = build(*c);
+    if (p.has_handoff) {
+      p.grasp.note += (p.grasp.note.empty() ? "" : "; ") + std::string("chosen over ") + chosen->target + ", which left arm 2 no grasp";
+      return p;
+    }
   }
-  ArmWaypoints& a2 = plan.arm2;
-  a2.arm = "arm2";
-  const Pose grasp2 = toolAt(c2, 0);
-  a2.poses = {{"approach", toolAt(c2, o.approach_m)}, {"pregrasp", toolAt(c2, o.pregrasp_m)}, {"grasp", grasp2}};
-  a2.gripper.push_back({2, "close"});
-  Pose retreat2 = grasp2;
-  retreat2.translation() += o.lift_m * d;
-  a2.poses.push_back({"retreat", retreat2});
-  // Arm 1 lets go once arm 2 holds, then backs off upwards.
-  a1.gripper.push_back({a1.poses.size() - 1, "open"});
-  Pose retreat1 = plan.T_world_handoff;
-  retreat1.translation() += o.pregrasp_m * z_w;
-  a1.poses.push_back({"retreat", retreat1});
-  return plan;
+  return first;
 }
 
 PlaneFit fitTablePlane(const std::vector<float>& depth_m, const CameraIntrinsics& cam, const Eigen::Vector3d& anchor, uint64_t seed, double thr,
