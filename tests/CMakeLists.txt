@@ -98,9 +98,11 @@ canomap_unit_test(parts_unit_tests parts/parts_test.cpp)
 target_link_libraries(parts_unit_tests PRIVATE canomap_parts)
 add_test(NAME cli.parts COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/parts/parts_cli.sh $<TARGET_FILE:canomap> ${SYSTEM_PYTHON} ${CMAKE_BINARY_DIR}/test-scratch/parts_cli)
 add_test(NAME cli.parts_server COMMAND ${SYSTEM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/parts/server_security.py $<TARGET_FILE:canomap>
-  ${CMAKE_BINARY_DIR}/test-scratch/parts_cli/duck ${CMAKE_BINARY_DIR}/test-scratch/parts_server)
-set_tests_properties(cli.parts PROPERTIES LABELS "cli;sanitize" FIXTURES_SETUP parts_bundle TIMEOUT 300)
-set_tests_properties(cli.parts_server PROPERTIES LABELS "cli;sanitize" FIXTURES_REQUIRED parts_bundle TIMEOUT 300)
+  ${CMAKE_BINARY_DIR}/test-scratch/parts_server)
+# The bad requests and bad inputs run under ASan too; the CLI walk-through only in the normal build
+# (CI's time budget).
+set_tests_properties(cli.parts PROPERTIES LABELS cli TIMEOUT 300)
+set_tests_properties(cli.parts_server PROPERTIES LABELS "cli;sanitize" TIMEOUT 300)
 find_program(NODE node REQUIRED)  # scripts/install-deps.sh: nodejs
 find_program(CHROMIUM NAMES chromium PATHS /usr/bin NO_DEFAULT_PATH REQUIRED)  # Debian's chromium
 add_test(NAME browser.parts_ui COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/parts/parts_ui.sh $<TARGET_FILE:canomap> ${SYSTEM_PYTHON}

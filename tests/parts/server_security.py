@@ -4,7 +4,7 @@ types, other origins and host names. Each must get a 4xx with a message, the ser
 serving, and parts.json (and its .bak) must stay byte for byte what they were. Then valid saves,
 concurrent ones included, and a SIGTERM that stops the server within seconds with exit code 0.
 
-usage: server_security.py CANOMAP BUNDLE SCRATCH
+usage: server_security.py CANOMAP SCRATCH  (prepares assimp's duck at 600 vertices as its bundle)
 """
 import hashlib
 import http.client
@@ -18,10 +18,15 @@ import sys
 import threading
 import time
 
-canomap, bundle, scratch = sys.argv[1:4]
+canomap, scratch = sys.argv[1:3]
 shutil.rmtree(scratch, ignore_errors=True)
 os.makedirs(scratch)
-parts_file = os.path.join(scratch, "parts.json")
+bundle = os.path.join(scratch, "duck")
+subprocess.run([canomap, "prepare", "/usr/share/assimp/models/Collada/duck.dae", "-o", bundle, "--diameter", "0.12", "--vertices", "600", "-q"],
+               check=True, stdout=subprocess.DEVNULL)
+state = os.path.join(scratch, "state")
+os.makedirs(state)
+parts_file = os.path.join(state, "parts.json")
 info = json.load(open(os.path.join(bundle, "object.json")))
 n = info["canonical"]["vertices"] if "canonical" in info and "vertices" in info["canonical"] else info["vertex_count"]
 diameter = info["diameter_m"]
@@ -142,7 +147,7 @@ expect_4xx("other origin", "PUT", "/api/parts", body={"parts": []}, headers={"Or
 expect_4xx("rebound host name", "GET", "/api/parts", headers={"Host": f"evil.example:{port}"}, status=403)
 
 # No temporary file left next to parts.json.
-left = sorted(f for f in os.listdir(scratch) if f not in ("parts.json", "parts.json.bak"))
+left = sorted(f for f in os.listdir(state) if f not in ("parts.json", "parts.json.bak"))
 if left:
     failures.append(f"files left next to parts.json: {left}")
 
