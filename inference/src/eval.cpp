@@ -57,7 +57,7 @@ struct TargetScore {
   struct GraspTrial {
     std::string strategy;
     bool inferred = true;  // poses from the model, or the ground truth
-    bool planned = false, lifted = false, handed_off = false;
+    bool planned = false, at_rest = true, lifted = false, handed_off = false;
     std::string note;
   };
   std::vector<GraspTrial> grasps;
@@ -99,6 +99,7 @@ std::vector<TargetScore::GraspTrial> graspTrials(const EvalOptions& o, const Gri
     }
     t.planned = true;
     const SimResult r = simulateGrasp(plan, real, g);
+    t.at_rest = r.at_rest;
     t.lifted = r.lifted;
     t.handed_off = r.handed_off;
     t.note = plan.has_handoff ? r.note : plan.handoff_grasp.note;
@@ -500,28 +501,40 @@ EvalReport runEval(const EvalOptions& o) {
     md << "\n## Grasps, simulated (MuJoCo)\n\nEach target planned with every strategy (robot/, gripper " << gripper.name
        << ") from the inferred poses and from the ground truth, then run against the real object (ground-truth pose, deformed shape "
           "where it is deformed): M3 = lifted 10 cm and held 2 s; M4 = then handed off to a second gripper and held 2 s after the first let go. "
-          "Planned: the fit check found a grasp.\n\n";
-    md << "| strategy | poses | kind | targets | planned | M3 | M4 |\n|---|---|---|---|---|---|---|\n";
+          "Planned: the fit check found a grasp. Targets whose ground-truth pose is not a resting pose on the bare table (they moved more than 2 cm "
+          "while settling: they leant on clutter, which the simulation leaves out) are counted apart and left out of M3 and M4.\n\n";
+    md << "| strategy | poses | kind | targets | not at rest | planned | M3 | M4 |\n|---|---|---|---|---|---|---|---|\n";
     for (const std::string& st : o.grasp_strategies)
       for (bool inf : {true, false})
         for (int kind = 1; kind <= 2; ++kind) {
-          int n = 0, planned = 0, lifted = 0, handed = 0;
-          for (const auto* sc : select(kind))
-            for (const auto& t : sc->grasps)
-              if (t.strategy == st && t.inferred == inf) ++n, planned += t.planned, lifted += t.lifted, handed += t.handed_off;
-          if (n == 0) continue;
-          md << "| " << st << " | " << (inf ? "inferred" : "ground truth") << " | " << kinds[kind] << " | " << n << " | " << pct(double(planned) / n) << " | "
-             << pct(double(lifted) / n) << " | " << pct(double(handed) / n) << " |\n";
-          if (st == "best" && inf && kind == 1) report.m3_rigid = double(lifted) / n, report.m4_rigid = double(handed) / n;
+          // A target that any of its simulations found not at rest is left out of every row alike.
+          int n = 0, unstable = 0, planned = 0, lifted = 0, handed = 0;
+          for (const auto* sc : select(kind)) {
+            bool at_rest = true;
+            for (const auto& t : sc->grasps) at_rest = at_rest && t.at_rest;
+            for (const auto& t : sc->grasps) {
+              if (t.strategy != st || t.inferred != inf) continue;
+              if (!at_rest) {
+                ++unstable;
+                continue;
+              }
+              ++n, planned += t.planned, lifted += t.lifted, handed += t.handed_off;
+            }
+          }
+          if (n + unstable == 0) continue;
+          const double nn = std::max(1, n);
+          md << "| " << st << " | " << (inf ? "inferred" : "ground truth") << " | " << kinds[kind] << " | " << n << " | " << unstable << " | "
+             << pct(planned / nn) << " | " << pct(lifted / nn) << " | " << pct(handed / nn) << " |\n";
+          if (st == "best" && inf && kind == 1) report.m3_rigid = lifted / nn, report.m4_rigid = handed / nn;
         }
     std::ostringstream gcsv;
-    gcsv << "scene_id,im_id,gt_id,deformed,strategy,poses,planned,lifted,handed_off,note\n";
+    gcsv << "scene_id,im_id,gt_id,deformed,strategy,poses,planned,at_rest,lifted,handed_off,note\n";
     for (const auto& sc : scores)
       for (const auto& t : sc.grasps) {
         std::string note = t.note;
         std::replace(note.begin(), note.end(), '"', '\'');
         gcsv << sc.scene_id << "," << sc.im_id << "," << sc.gt_id << "," << int(sc.deformed) << "," << t.strategy << "," << (t.inferred ? "inferred" : "truth")
-             << "," << int(t.planned) << "," << int(t.lifted) << "," << int(t.handed_off) << ",\"" << note << "\"\n";
+             << "," << int(t.planned) << "," << int(t.at_rest) << "," << int(t.lifted) << "," << int(t.handed_off) << ",\"" << note << "\"\n";
       }
     writeFileAtomic(o.output / "grasps.csv", gcsv.str());
   }

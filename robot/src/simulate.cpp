@@ -255,6 +255,7 @@ SimResult simulateGrasp(const GraspPlan& plan, const SimObject& object, const Gr
   sim.d = mj_makeData(sim.m);
   mjModel* m = sim.m;
   mjData* d = sim.d;
+  mj_forward(m, d);  // positions (xipos) of the initial state
   const int obj = mj_name2id(m, mjOBJ_BODY, "object");
   auto com = [&] { return Eigen::Vector3d(d->xipos[3 * obj], d->xipos[3 * obj + 1], d->xipos[3 * obj + 2]); };
   const int g1 = m->body_mocapid[mj_name2id(m, mjOBJ_BODY, "g1_arm")];
@@ -299,8 +300,14 @@ SimResult simulateGrasp(const GraspPlan& plan, const SimObject& object, const Gr
 
   grip(1, false);
   if (two) grip(2, false);
+  const Eigen::Vector3d start = com();
   run(o.settle_s, 1, nullptr);
   const double z0 = com().z();
+  if ((com() - start).norm() > o.rest_tolerance_m) {
+    r.at_rest = false;
+    r.note = "not at rest: the object moved " + std::to_string((com() - start).norm()) + " m while settling (it needs the rest of its scene)";
+    return r;
+  }
   run(0.6, 1, &pose1("pregrasp"));
   run(0.6, 1, &pose1("grasp"));
   grip(1, true);

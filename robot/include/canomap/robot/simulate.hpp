@@ -20,7 +20,10 @@ struct SimOptions {
   int convex_pieces = 24;   // MuJoCo collides a mesh by its convex hull: the mesh is split into
                             // this many pieces (k-means over its vertices), one hull each
   double timestep_s = 0.001;
-  double settle_s = 0.4;    // the object comes to rest on the table first
+  double settle_s = 1.0;    // the object comes to rest on the table first
+  // Not at rest: the object moved more than this during settling (the pose it was given is not a
+  // resting pose without the rest of its scene, e.g. it leant on clutter): the grasp is not run.
+  double rest_tolerance_m = 0.02;
   double hold_s = 2.0;      // held after the lift (and after the hand-off)
   double min_rise_fraction = 0.7;  // lifted: the object rose by this fraction of the lift
   std::filesystem::path xml_out;   // when set, the scene is written there (for MuJoCo's viewer)
@@ -28,6 +31,7 @@ struct SimOptions {
 };
 
 struct SimResult {
+  bool at_rest = true;       // the object stayed where it was put while settling
   bool lifted = false;       // M3: lifted and still held at the end of the hold
   bool handed_off = false;   // M4: arm 2 holds it after arm 1 let go (only with a hand-off plan)
   double rise_m = 0;         // of the object's centre of mass, at the end of the hold
