@@ -290,7 +290,7 @@ int runGraspCommand(GraspArgs& a) {
     sopt.xml_out = a.output / "scene.xml";
     sopt.trace = a.sim_trace;
     const SimResult r = simulateGrasp(plan, so, gripper, sopt);
-    out["simulation"] = {{"lifted", r.lifted}, {"handed_off", r.handed_off}, {"rise_m", r.rise_m}, {"mass_kg", r.mass_kg}, {"convex_pieces", r.pieces},
+    out["simulation"] = {{"at_rest", r.at_rest}, {"lifted", r.lifted}, {"handed_off", r.handed_off}, {"rise_m", r.rise_m}, {"mass_kg", r.mass_kg}, {"convex_pieces", r.pieces},
                          {"simulated_s", r.simulated_s}, {"note", r.note}, {"object_pose", "the estimated pose (no ground truth here)"}};
     std::printf("simulated: %s%s (object %.3f kg, %d convex pieces, rise %.3f m)%s\n", r.lifted ? "lifted and held" : "NOT lifted",
                 a.handoff ? (r.handed_off ? ", handed off" : ", hand-off failed") : "", r.mass_kg, r.pieces, r.rise_m,
