@@ -283,7 +283,6 @@ GraspPlan planGrasp(const ObjectObservation& seen, const GripperProfile& g, cons
     // from it the object turns out of the pads when arm 1 lets go.
     const Eigen::Vector3d pads = plan.T_world_handoff.translation();
     const Eigen::Vector3d x1 = plan.T_world_handoff.linear().col(0), y1 = plan.T_world_handoff.linear().col(1);
-    const Eigen::Vector3d com = carry * centroid;
     std::vector<std::pair<std::string, Eigen::Vector3d>> targets;
     for (const PartObservation& p : object.parts) targets.push_back({p.name, carry * p.position});
     {  // and farthest-point samples of the surface: the object's ends, which parts may not cover
@@ -326,7 +325,7 @@ GraspPlan planGrasp(const ObjectObservation& seen, const GripperProfile& g, cons
         why += (why.empty() ? "" : "; ") + name + ": " + c.note;
         continue;
       }
-      c.score = -(toolAt(c, 0).translation() - com).norm();
+      c.score = -(toolAt(c, 0).translation() - pads).norm();
       if (!found || c.score > c2.score) c2 = c, found = true;
     }
     if (!found) {
