@@ -52,19 +52,6 @@ void addGraspCommand(CLI::App& app, GraspArgs& a) {
 
 namespace {
 
-Pose poseFrom4x4(const json& j, const fs::path& file, const std::string& field) {
-  if (!j.is_array() || j.size() != 4) throw InputError(file, field, "expected a 4x4 matrix");
-  Pose T = Pose::Identity();
-  for (int r = 0; r < 4; ++r) {
-    if (!j[r].is_array() || j[r].size() != 4) throw InputError(file, field, "expected a 4x4 matrix");
-    for (int c = 0; c < 4; ++c) {
-      if (!j[r][c].is_number()) throw InputError(file, field, "expected numbers");
-      T.matrix()(r, c) = j[r][c].get<double>();
-    }
-  }
-  return T;
-}
-
 Pose checkedRigid(const Pose& T, const fs::path& file, const std::string& field) {
   const Eigen::Matrix3d R = T.linear();
   if ((R * R.transpose() - Eigen::Matrix3d::Identity()).norm() > 1e-4 || R.determinant() < 0.999 || !T.matrix().allFinite())
@@ -80,12 +67,11 @@ Pose readExtrinsics(const fs::path& file) {
     const json& m = j.raw("T_world_cam");
     Pose T = Pose::Identity();
     if (m.is_array() && m.size() == 16) {
-      for (int i = 0; i < 16; ++i) {
-        if (!m[i].is_number()) j.fail("T_world_cam", "expected 16 numbers");
-        T.matrix()(i / 4, i % 4) = m[i].get<double>();
-      }
+      for (const json& x : m)
+        if (!x.is_number()) j.fail("T_world_cam", "expected 16 numbers");
+      T = poseFromRowMajor(m.get<std::vector<double>>());
     } else {
-      T = poseFrom4x4(m, file, "T_world_cam");
+      T = poseFromJson4x4(m, file, "T_world_cam");
     }
     j.finish();
     return checkedRigid(T, file, "T_world_cam");
@@ -100,14 +86,8 @@ Pose readExtrinsics(const fs::path& file) {
   return T;
 }
 
-json poseJson(const Pose& T) {
-  json rows = json::array();
-  for (int r = 0; r < 4; ++r) rows.push_back({T.matrix()(r, 0), T.matrix()(r, 1), T.matrix()(r, 2), T.matrix()(r, 3)});
-  return rows;
-}
-
 json candidateJson(const GraspCandidate& c) {
-  return {{"target", c.target}, {"point_world", {c.point.x(), c.point.y(), c.point.z()}}, {"B_world", poseJson(c.B)}, {"axis", c.axis},
+  return {{"target", c.target}, {"point_world", {c.point.x(), c.point.y(), c.point.z()}}, {"B_world", poseToJson4x4(c.B)}, {"axis", c.axis},
           {"degenerate_axis", c.degenerate}, {"width_m", c.width_m}, {"fits", c.fits}, {"depth_m", c.depth_m}, {"clearance_m", c.clearance_m},
           {"confidence", c.confidence}, {"score", c.score}, {"note", c.note}};
 }
@@ -117,12 +97,12 @@ json armJson(const ArmWaypoints& a, const Pose& T_world_base) {
   const Pose T_base_world = T_world_base.inverse();
   for (const auto& [name, T] : a.poses) {
     const Eigen::Matrix<double, 6, 1> ur = urPose(T_base_world * T);
-    poses.push_back({{"name", name}, {"T_world_tool", poseJson(T)}, {"T_base_tool", poseJson(T_base_world * T)},
+    poses.push_back({{"name", name}, {"T_world_tool", poseToJson4x4(T)}, {"T_base_tool", poseToJson4x4(T_base_world * T)},
                      {"ur_pose", {ur[0], ur[1], ur[2], ur[3], ur[4], ur[5]}}});
   }
   json gripper = json::array();
   for (const auto& [after, action] : a.gripper) gripper.push_back({{"after", a.poses[after].first}, {"action", action}});
-  return {{"arm", a.arm}, {"T_world_base", poseJson(T_world_base)}, {"waypoints", poses}, {"gripper", gripper}};
+  return {{"arm", a.arm}, {"T_world_base", poseToJson4x4(T_world_base)}, {"waypoints", poses}, {"gripper", gripper}};
 }
 
 void drawFrame(cv::Mat& img, const CameraIntrinsics& K, const Pose& T_cam_world, const Pose& B, double len, const std::string& label) {
@@ -191,7 +171,7 @@ int runGraspCommand(GraspArgs& a) {
   for (const ModelObject& o : objects)
     if (o.name == name) mo = &o;
   if (!mo) throw InputError(poses_file, field + ".object_name", "'" + name + "' is not the object of " + mesh_source);
-  const Pose T_cam_obj = poseFrom4x4(inst.at("object").at("T_cam_obj"), poses_file, field + ".object.T_cam_obj");
+  const Pose T_cam_obj = poseFromJson4x4(inst.at("object").at("T_cam_obj"), poses_file, field + ".object.T_cam_obj");
 
   Pose T_world_cam;
   json extrinsics_info;
@@ -222,16 +202,11 @@ int runGraspCommand(GraspArgs& a) {
     extrinsics_info = {{"source", a.extrinsics}};
   }
 
-  ObjectObservation obs;
-  obs.T_world_obj = T_world_cam * T_cam_obj;
-  obs.score = std::clamp(inst.at("object").value("score", 1.0), 0.0, 1.0);
-  obs.vertices.resize(mo->vertices.rows(), 3);
-  for (Eigen::Index i = 0; i < mo->vertices.rows(); ++i) obs.vertices.row(i) = (obs.T_world_obj * Eigen::Vector3d(mo->vertices.row(i))).transpose();
-  obs.faces = mo->faces;
+  ObjectObservation obs = observeObject(T_world_cam * T_cam_obj, mo->vertices, mo->faces, inst.at("object").value("score", 1.0));
   for (const json& p : inst.value("parts", json::array())) {
     PartObservation po;
     po.name = p.at("name").get<std::string>();
-    po.position = T_world_cam * poseFrom4x4(p.at("T_cam_part"), poses_file, field + ".parts").translation();
+    po.position = T_world_cam * poseFromJson4x4(p.at("T_cam_part"), poses_file, field + ".parts").translation();
     po.visible = p.value("visible", true);
     po.correspondences = p.value("n_correspondences", 0);
     obs.parts.push_back(po);
@@ -248,7 +223,7 @@ int runGraspCommand(GraspArgs& a) {
     for (auto& [arm, base] : {std::pair<const char*, Pose*>{"arm1", &base1}, {"arm2", &base2}})
       if (arms.has(arm)) {
         JsonFields one = arms.object(arm);
-        *base = checkedRigid(poseFrom4x4(one.raw("T_world_base"), a.robots, std::string("arms.") + arm + ".T_world_base"), a.robots,
+        *base = checkedRigid(poseFromJson4x4(one.raw("T_world_base"), a.robots, std::string("arms.") + arm + ".T_world_base"), a.robots,
                              std::string("arms.") + arm + ".T_world_base");
         one.finish();
       }
@@ -263,7 +238,7 @@ int runGraspCommand(GraspArgs& a) {
 
   fs::create_directories(a.output);
   json out = {{"poses", poses_file.string()}, {"instance", pick}, {"object", name}, {"gripper", gripper.name}, {"strategy", a.options.strategy},
-              {"world_from_camera", extrinsics_info}, {"T_world_cam", poseJson(T_world_cam)}, {"T_world_obj", poseJson(obs.T_world_obj)},
+              {"world_from_camera", extrinsics_info}, {"T_world_cam", poseToJson4x4(T_world_cam)}, {"T_world_obj", poseToJson4x4(obs.T_world_obj)},
               {"conventions", "world: z up, table z = 0; B (Eq. 2) columns [x_g, z_w x x_g, z_w], fingers close along y; tool frames are B at each waypoint; "
                               "ur_pose: TCP (B turned 180 deg about x) in the arm's base frame, [x, y, z, rx, ry, rz] axis-angle"},
               {"grasp", candidateJson(plan.grasp)}};
@@ -273,7 +248,7 @@ int runGraspCommand(GraspArgs& a) {
   json arms = json::array({armJson(plan.arm1, base1)});
   writeFileAtomic(a.output / "arm1.script", urScript(plan.arm1, base1, "canomap_arm1"));
   if (a.handoff) {
-    out["handoff"] = {{"planned", plan.has_handoff}, {"T_world_handoff", poseJson(plan.T_world_handoff)}, {"grasp", candidateJson(plan.handoff_grasp)}};
+    out["handoff"] = {{"planned", plan.has_handoff}, {"T_world_handoff", poseToJson4x4(plan.T_world_handoff)}, {"grasp", candidateJson(plan.handoff_grasp)}};
     if (plan.has_handoff) {
       arms.push_back(armJson(plan.arm2, base2));
       writeFileAtomic(a.output / "arm2.script", urScript(plan.arm2, base2, "canomap_arm2"));

@@ -43,6 +43,25 @@ Pose poseFromRowMajor(const std::vector<double>& m) {
   return T;
 }
 
+json poseToJson4x4(const Pose& T) {
+  json rows = json::array();
+  for (int r = 0; r < 4; ++r) rows.push_back({T.matrix()(r, 0), T.matrix()(r, 1), T.matrix()(r, 2), T.matrix()(r, 3)});
+  return rows;
+}
+
+Pose poseFromJson4x4(const json& j, const std::filesystem::path& file, const std::string& field) {
+  if (!j.is_array() || j.size() != 4) throw InputError(file, field, "expected a 4x4 matrix");
+  Pose T = Pose::Identity();
+  for (int r = 0; r < 4; ++r) {
+    if (!j[r].is_array() || j[r].size() != 4) throw InputError(file, field, "expected a 4x4 matrix");
+    for (int c = 0; c < 4; ++c) {
+      if (!j[r][c].is_number()) throw InputError(file, field, "expected numbers");
+      T.matrix()(r, c) = j[r][c].get<double>();
+    }
+  }
+  return T;
+}
+
 namespace {
 
 json vec(const Eigen::Vector3d& v) { return json::array({v.x(), v.y(), v.z()}); }

@@ -63,16 +63,6 @@ struct TargetScore {
   std::vector<GraspTrial> grasps;
 };
 
-ObjectObservation observed(const Pose& T_world_obj, const Vertices& object_frame, const Faces& faces, double score) {
-  ObjectObservation o;
-  o.T_world_obj = T_world_obj;
-  o.score = std::clamp(score, 0.0, 1.0);
-  o.vertices.resize(object_frame.rows(), 3);
-  for (Eigen::Index i = 0; i < object_frame.rows(); ++i) o.vertices.row(i) = (T_world_obj * Eigen::Vector3d(object_frame.row(i))).transpose();
-  o.faces = faces;
-  return o;
-}
-
 // Every strategy planned from the inferred observation (when there is one) and from the ground
 // truth, each plan run in MuJoCo against the real (ground-truth, possibly deformed) object.
 std::vector<TargetScore::GraspTrial> graspTrials(const EvalOptions& o, const GripperProfile& g, const ObjectObservation* inferred,
@@ -371,13 +361,13 @@ EvalReport runEval(const EvalOptions& o) {
           real.vertices = real_target.vertices;
           real.faces = og.dataset->render.faces;
           real.T_world_obj = real_target.T_world_obj;
-          ObjectObservation truth = observed(spec.T_world_cam * t.T, posed_canonical, mo.faces, 1.0);
+          ObjectObservation truth = observeObject(spec.T_world_cam * t.T, posed_canonical, mo.faces, 1.0);
           for (size_t k = 0; k < parts.size(); ++k)
             truth.parts.push_back({parts[k].name, spec.T_world_cam * gt_centroid[k], true, 1000});
           std::optional<ObjectObservation> inferred;
           if (match[g] >= 0 && results[0].instances[size_t(match[g])].ok) {
             const InstanceResult& inst = results[0].instances[size_t(match[g])];
-            inferred = observed(spec.T_world_cam * inst.T_cam_obj, mo.vertices, mo.faces, inst.score);
+            inferred = observeObject(spec.T_world_cam * inst.T_cam_obj, mo.vertices, mo.faces, inst.score);
             for (const PartResult& pr : inst.parts)
               inferred->parts.push_back({pr.name, spec.T_world_cam * pr.T_cam_part.translation(), pr.visible, pr.correspondences});
           }

@@ -5,6 +5,7 @@
 #include <sstream>
 
 #include "canomap/core/error.hpp"
+#include "canomap/core/frame_spec.hpp"
 #include "canomap/core/files.hpp"
 #include "canomap/core/json_fields.hpp"
 #include "canomap/core/progress.hpp"
@@ -20,12 +21,6 @@ using nlohmann::json;
 using namespace inference;
 
 namespace {
-
-json poseJson(const Pose& T) {
-  json rows = json::array();
-  for (int r = 0; r < 4; ++r) rows.push_back({T.matrix()(r, 0), T.matrix()(r, 1), T.matrix()(r, 2), T.matrix()(r, 3)});
-  return rows;
-}
 
 // obj_id of each model object: the dataset's (DATA/canomap/objects.json next to the split) when
 // the input is a split of one, else 1, 2, ... in the model's order.
@@ -52,7 +47,7 @@ json frameJson(const FrameRef& ref, const Frame& frame, const FrameResult& r, co
     json parts = json::array();
     for (const PartResult& p : inst.parts) {
       json pj = {{"name", p.name},
-                 {"T_cam_part", poseJson(p.T_cam_part)},
+                 {"T_cam_part", poseToJson4x4(p.T_cam_part)},
                  {"visible", p.visible},
                  {"n_correspondences", p.correspondences},
                  {"inliers", p.inliers},
@@ -60,7 +55,7 @@ json frameJson(const FrameRef& ref, const Frame& frame, const FrameResult& r, co
       if (p.has_fitted_rotation) {
         Pose fitted = p.T_cam_part;
         fitted.linear() = p.R_fitted;
-        pj["T_cam_part_fitted"] = poseJson(fitted);
+        pj["T_cam_part_fitted"] = poseToJson4x4(fitted);
       }
       parts.push_back(pj);
     }
@@ -69,7 +64,7 @@ json frameJson(const FrameRef& ref, const Frame& frame, const FrameResult& r, co
       for (int u = 0; u < frame.bgr.cols; ++u)
         if (inst.mask[size_t(v) * frame.bgr.cols + u]) x0 = std::min(x0, u), y0 = std::min(y0, v), x1 = std::max(x1, u), y1 = std::max(y1, v);
     json object = {{"found", inst.ok},
-                   {"T_cam_obj", poseJson(inst.T_cam_obj)},
+                   {"T_cam_obj", poseToJson4x4(inst.T_cam_obj)},
                    {"method", inst.method},
                    {"rgb_only", inst.rgb_only},
                    {"mirrored", inst.mirrored},

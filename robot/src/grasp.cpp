@@ -133,6 +133,12 @@ Vertices surfacePoints(const Vertices& v, const Faces& f, double spacing) {
   return out;
 }
 
+Vertices posed(const Vertices& v, const Pose& T) {
+  Vertices out(v.rows(), 3);
+  for (Eigen::Index i = 0; i < v.rows(); ++i) out.row(i) = (T * Eigen::Vector3d(v.row(i))).transpose();
+  return out;
+}
+
 Pose toolAt(const GraspCandidate& c, double up) {
   Pose T = c.B;
   T.translation() += c.B.linear() * Eigen::Vector3d(0, 0, up - c.depth_m);
@@ -140,6 +146,15 @@ Pose toolAt(const GraspCandidate& c, double up) {
 }
 
 }  // namespace
+
+ObjectObservation observeObject(const Pose& T_world_obj, const Vertices& object_frame, const Faces& faces, double score) {
+  ObjectObservation o;
+  o.T_world_obj = T_world_obj;
+  o.score = std::clamp(score, 0.0, 1.0);
+  o.vertices = posed(object_frame, T_world_obj);
+  o.faces = faces;
+  return o;
+}
 
 GripperProfile gripperProfile(const std::string& name_or_file) {
   for (const auto& [name, text] : kCompiledGrippers)
@@ -275,8 +290,7 @@ GraspPlan planGrasp(const ObjectObservation& seen, const GripperProfile& g, cons
     plan.T_world_handoff.translation() = o.handoff_position;
     a1.poses.push_back({"handoff", plan.T_world_handoff});
     const Pose carry = plan.T_world_handoff * grasp_tool.inverse();
-    Vertices carried(object.vertices.rows(), 3);
-    for (Eigen::Index i = 0; i < carried.rows(); ++i) carried.row(i) = (carry * Eigen::Vector3d(object.vertices.row(i))).transpose();
+    const Vertices carried = posed(object.vertices, carry);
     // Arm 2 comes in sideways, towards a part or a point of the surface, its
     // fingers closing horizontally. Of the grasps that fit and keep its fingertips clear of arm 1's
     // jaws (their extent in that direction plus 1 cm), the one nearest the centre of mass wins: far

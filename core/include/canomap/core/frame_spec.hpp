@@ -92,5 +92,9 @@ void writeFrameSpec(const std::filesystem::path& file, const FrameSpec& spec);  
 // Row-major 4x4 <-> Pose, for JSON.
 std::vector<double> poseToRowMajor(const Pose& T);
 Pose poseFromRowMajor(const std::vector<double>& m);
+// The same as a nested 4x4 array (infer's poses files): rows of 4 numbers. Reading throws
+// InputError(file, field) unless `j` is 4 arrays of 4 numbers.
+nlohmann::json poseToJson4x4(const Pose& T);
+Pose poseFromJson4x4(const nlohmann::json& j, const std::filesystem::path& file, const std::string& field);
 
 }  // namespace canomap

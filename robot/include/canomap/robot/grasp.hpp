@@ -52,6 +52,10 @@ struct ObjectObservation {
   Faces faces;        // optional: the surface is then sampled densely enough for the pads
 };
 
+// An observation of a mesh (object frame) at T_world_obj: its vertices posed in the world, the
+// score clamped to [0, 1]; parts are added by the caller.
+ObjectObservation observeObject(const Pose& T_world_obj, const Vertices& object_frame, const Faces& faces, double score);
+
 struct GraspOptions {
   std::string strategy = "best";  // mid | highest | part:NAME | best
   // The paper's "mid grab": the mean of these parts' positions.
