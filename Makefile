@@ -23,9 +23,11 @@ test-unit: build
 	ctest --test-dir $(BUILD) --output-on-failure -j $(CTEST_JOBS) -L unit
 
 # The unit tests, the bad-input runs and one whole prepare checked by NumPy, again under
-# AddressSanitizer + UndefinedBehaviorSanitizer.
+# AddressSanitizer + UndefinedBehaviorSanitizer. -O1 -g1 (line tables): the stack traces ASan
+# needs, at half the compile time of -O2 -g (inference/src/eval.cpp: 33 s vs 71 s).
 test-sanitize: deps
-	cmake -S . -B $(BUILD_ASAN) -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCANOMAP_SANITIZE=ON -DCANOMAP_BUILD_BENCH=OFF
+	cmake -S . -B $(BUILD_ASAN) -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCANOMAP_SANITIZE=ON -DCANOMAP_BUILD_BENCH=OFF \
+	  "-DCMAKE_CXX_FLAGS_RELWITHDEBINFO=-O1 -g1 -DNDEBUG" "-DCMAKE_C_FLAGS_RELWITHDEBINFO=-O1 -g1 -DNDEBUG"
 	cmake --build $(BUILD_ASAN) -j $(JOBS)
 	ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
 	  ctest --test-dir $(BUILD_ASAN) --output-on-failure -j $(CTEST_JOBS) -L "unit|sanitize"

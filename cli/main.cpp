@@ -101,6 +101,10 @@ int main(int argc, char** argv) {
   generate->add_option("--resolution", gen_resolution, "WxH, overriding the scene's (K is rescaled)");
   generate->add_option("--samples", gen_samples, "Cycles samples per pixel, overriding the scene's")->check(CLI::Range(1, 65536));
   generate->add_option("--split", gen_split, "Split folder name, overriding the scene's (train_pbr)");
+  std::string gen_image_format, gen_deformed_split;
+  generate->add_option("--deformed-split", gen_deformed_split, "Put frames with a deformed target in this split (e.g. train_pbr_deformed), so that rigid-only consumers can leave them out");
+  generate->add_option("--image-format", gen_image_format, "RGB files: auto (JPEG for *_pbr splits, as BOP expects; else PNG), png or jpg, overriding the scene's")
+      ->check(CLI::IsMember({"auto", "png", "jpg"}));
   generate->add_option("--shard", gen_shard, "Render only frames f % N == I: I/N, auto (Slurm array) or auto/N (Slurm or Kubernetes Indexed Job)");
   generate->add_flag("--resume", gen.resume, "Continue a dataset: frames whose files are complete are skipped");
   generate->add_option("--blender", gen.blender, "Blender executable")->capture_default_str();
@@ -121,6 +125,8 @@ int main(int argc, char** argv) {
   annotate->add_option("--coverage", ann.coverage_samples, "Also write S x S-ray coverage maps when S > 1")->check(CLI::Range(1, 16))->capture_default_str();
   annotate->add_option("-j,--threads", ann.threads, "Threads (0: all cores)")->check(CLI::NonNegativeNumber)->capture_default_str();
   annotate->add_flag("--check", ann_check, "Only validate: files present and parseable, ids consistent, masks and boxes agree, vertex ids in range");
+  std::vector<std::string> ann_bundles;
+  annotate->add_option("--bundle", ann_bundles, "A bundle that moved since the dataset was made: NAME=DIR or DIR (checked by its object.json's checksum)");
   annotate->add_flag("-q,--quiet", ann_quiet, "No progress output");
 
   std::vector<std::string> merge_shards;
@@ -129,13 +135,15 @@ int main(int argc, char** argv) {
   auto* merge = app.add_subcommand("merge", "Join datasets generated as shards into one");
   merge->add_option("SHARD", merge_shards, "Shard dataset folders")->required()->check(CLI::ExistingDirectory);
   merge->add_option("-o,--output", merge_out, "Merged dataset folder (may be one of the shards)")->required();
+  std::vector<std::string> merge_bundles;
+  merge->add_option("--bundle", merge_bundles, "A bundle that moved since the shards were made: NAME=DIR or DIR (checked by its object.json's checksum)");
   merge->add_flag("-q,--quiet", merge_quiet, "No progress output");
 
   canomap::TrainOptions tr;
   std::string tr_input;
   auto* train = app.add_subcommand("train", "Datasets -> a CSE canonical-mapping model (libtorch, CPU by default)");
   train->add_option("DATA", tr.datasets, "Datasets made by canomap generate, or detectron2-style CSE COCO files (*.json)")->required()->check(CLI::ExistingPath);
-  train->add_option("--bundle", tr.coco_bundles, "For COCO inputs: the bundle of each ref_model mesh, OBJ/ (named as the bundle) or NAME=OBJ/");
+  train->add_option("--bundle", tr.coco_bundles, "The bundle of each COCO input's ref_model mesh, and of a dataset's object whose bundle moved: NAME=OBJ/ or OBJ/ (named as the bundle)");
   train->add_option("--image-root", tr.coco_image_root, "For COCO inputs: folder their file_names are relative to (default: the JSON's folder)")->check(CLI::ExistingDirectory);
   train->add_option("-o,--output", tr.run_dir, "Run folder: config.json, checkpoint.pt, metrics.csv, curves.png")->required();
   train->add_option("--config", tr.config, "Model: small (CPU) or resnet50-fpn (the paper's backbone)")->check(CLI::IsMember({"small", "resnet50-fpn"}))->capture_default_str();
@@ -216,6 +224,8 @@ int main(int argc, char** argv) {
   eval->add_option("DATA", ev.data, "Dataset made by canomap generate (with its ground truth)")->required()->check(CLI::ExistingDirectory);
   eval->add_option("-o,--output", ev.output, "Report folder: report.md, frames.csv, PNG plots")->required();
   eval->add_option("--split", ev.split, "Split folder (default: the dataset's)");
+  std::vector<std::string> ev_bundles;
+  eval->add_option("--bundle", ev_bundles, "A bundle that moved since the dataset was made: NAME=DIR or DIR");
   eval->add_option("--parts", ev.parts, "parts.json (default: six patches around the extreme vertices)");
   eval->add_option("--onnx", ev.onnx, "Run the network from this ONNX file with OpenCV's DNN module");
   eval->add_option("--depth-source", ev.depth_source, "depth (rendered) or sensor (Kinect-like)")->check(CLI::IsMember({"depth", "sensor"}))->capture_default_str();
@@ -268,6 +278,8 @@ int main(int argc, char** argv) {
       }
       if (gen_samples > 0) gen.samples = gen_samples;
       if (!gen_split.empty()) gen.split = gen_split;
+      if (!gen_image_format.empty()) gen.image_format = gen_image_format;
+      if (!gen_deformed_split.empty()) gen.deformed_split = gen_deformed_split;
       if (!gen_shard.empty()) std::tie(gen.shard_index, gen.shard_count) = canomap::parseShard(gen_shard);
       const canomap::GenerateReport r = canomap::generateDataset(gen);
       std::printf("generated %lld frames into %s (%lld already there, %lld failed) in %.1f s: %.2f frames/min\n", (long long)r.rendered,
@@ -282,8 +294,9 @@ int main(int argc, char** argv) {
       return r.failed > 0 ? 1 : 0;
     }
     if (*annotate) {
-      const canomap::DatasetReport r = ann_check ? canomap::checkDataset(ann_data, ann_split, ann_quiet)
-                                                 : canomap::annotateDataset(ann_data, ann_split, ann, ann_quiet);
+      const canomap::BundleLocations where = canomap::parseBundleLocations(ann_bundles);
+      const canomap::DatasetReport r = ann_check ? canomap::checkDataset(ann_data, ann_split, ann_quiet, where)
+                                                 : canomap::annotateDataset(ann_data, ann_split, ann, ann_quiet, where);
       for (const auto& e : r.errors) std::fprintf(stderr, "canomap: error: %s\n", e.c_str());
       std::printf("%s %d frames: %d with problems\n", ann_check ? "checked" : "annotated", r.frames, r.failed);
       return r.errors.empty() ? 0 : 1;
@@ -321,6 +334,7 @@ int main(int argc, char** argv) {
     }
     if (*eval) {
       if (ev_fast) ev.paper = ev.rgb_only = ev.no_icp = false;
+      ev.bundles = canomap::parseBundleLocations(ev_bundles);
       const canomap::EvalReport r = canomap::runEval(ev);
       std::printf("evaluated %d images, %d targets: M1 %.1f%%, ADD-S 0.1d rigid %.1f%% deformed %.1f%%, MSSD %.3f, MSPD %.3f; report %s\n", r.images,
                   r.instances, 100 * r.m1, 100 * r.adds_rigid, 100 * r.adds_deformed, r.mssd, r.mspd, (ev.output / "report.md").c_str());
@@ -329,7 +343,7 @@ int main(int argc, char** argv) {
     }
     if (*merge) {
       std::vector<std::filesystem::path> shards(merge_shards.begin(), merge_shards.end());
-      canomap::mergeDatasets(shards, merge_out, merge_quiet);
+      canomap::mergeDatasets(shards, merge_out, canomap::parseBundleLocations(merge_bundles), merge_quiet);
       return 0;
     }
   } catch (const canomap::Interrupted&) {

@@ -3,7 +3,9 @@ configure_file(src/version.cpp.in ${CMAKE_CURRENT_BINARY_DIR}/version.cpp @ONLY)
 add_library(canomap_core
   src/bundle.cpp
   src/camera.cpp
+  src/coco_cse.cpp
   src/coco_rle.cpp
+  src/dataset_objects.cpp
   src/error.cpp
   src/files.cpp
   src/frame_spec.cpp

@@ -4,9 +4,11 @@ add_library(canomap_generator
   src/placement.cpp
   src/randomizer.cpp
   src/scene_config.cpp
-  src/sensor_depth.cpp)
+  src/sensor_depth.cpp
+  src/sensor_rgb.cpp)
 target_include_directories(canomap_generator PUBLIC include PRIVATE src)
+target_include_directories(canomap_generator SYSTEM PRIVATE ${OpenCV_INCLUDE_DIRS})
 target_link_libraries(canomap_generator
   PUBLIC canomap_core
-  PRIVATE canomap_annotator CGAL::CGAL nlohmann_json::nlohmann_json TBB::tbb Threads::Threads)
+  PRIVATE canomap_annotator CGAL::CGAL nlohmann_json::nlohmann_json TBB::tbb Threads::Threads opencv_core opencv_imgproc)
 target_compile_definitions(canomap_generator PRIVATE CANOMAP_SOURCE_SCENES_DIR="${PROJECT_SOURCE_DIR}/scenes")

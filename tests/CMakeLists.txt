@@ -65,9 +65,10 @@ add_executable(generator_blender_tests generator/blender_agreement_test.cpp)
 target_link_libraries(generator_blender_tests PRIVATE canomap_test_support canomap_annotator canomap_core)
 target_compile_definitions(generator_blender_tests PRIVATE CANOMAP_AGREEMENT_DIR="${AGREEMENT_DIR}")
 gtest_discover_tests(generator_blender_tests PROPERTIES LABELS blender FIXTURES_REQUIRED agreement_data DISCOVERY_TIMEOUT 60)
-add_test(NAME cli.generate COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/generate.sh $<TARGET_FILE:canomap> ${SYSTEM_PYTHON} ${CMAKE_BINARY_DIR}/test-scratch/generate)
+set(BOP_TOOLKIT ${PROJECT_SOURCE_DIR}/../shared/third_party/bop_toolkit)
+add_test(NAME cli.generate COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/generate.sh $<TARGET_FILE:canomap> ${SYSTEM_PYTHON} ${BOP_TOOLKIT} ${CMAKE_BINARY_DIR}/test-scratch/generate)
 set_tests_properties(cli.generate PROPERTIES LABELS "cli;blender" TIMEOUT 900)
-canomap_unit_test(generator_unit_tests generator/sensor_depth_test.cpp generator/placement_test.cpp)
+canomap_unit_test(generator_unit_tests generator/sensor_depth_test.cpp generator/sensor_rgb_test.cpp generator/placement_test.cpp)
 target_link_libraries(generator_unit_tests PRIVATE canomap_generator)
 target_include_directories(generator_unit_tests PRIVATE ${PROJECT_SOURCE_DIR}/generator/src)
 canomap_unit_test(trainer_unit_tests trainer/trainer_test.cpp trainer/onnx_test.cpp)
@@ -85,7 +86,6 @@ target_include_directories(inference_unit_tests SYSTEM PRIVATE ${OpenCV_INCLUDE_
 canomap_unit_test(inference_metrics_tests inference/metrics_test.cpp)
 target_link_libraries(inference_metrics_tests PRIVATE canomap_inference)
 target_include_directories(inference_metrics_tests PRIVATE ${PROJECT_SOURCE_DIR}/inference/src)
-set(BOP_TOOLKIT ${PROJECT_SOURCE_DIR}/../shared/third_party/bop_toolkit)
 target_compile_definitions(inference_metrics_tests PRIVATE CANOMAP_BOP_TOOLKIT="${BOP_TOOLKIT}" CANOMAP_PYTHON="${SYSTEM_PYTHON}"
   CANOMAP_BOP_METRICS_SCRIPT="${CMAKE_CURRENT_SOURCE_DIR}/inference/bop_metrics.py")
 add_test(NAME cli.infer COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/infer.sh $<TARGET_FILE:canomap> ${SYSTEM_PYTHON} ${BOP_TOOLKIT} ${CMAKE_BINARY_DIR}/test-scratch/infer)
@@ -111,6 +111,11 @@ set_tests_properties(browser.parts_ui PROPERTIES LABELS browser TIMEOUT 300)
 
 # Robot (issue 15): Eq. 1-2, strategies, fit check, table plane, and the MuJoCo check on boxes.
 canomap_unit_test(robot_unit_tests robot/robot_test.cpp)
+
+# The sanitizer build runs only the unit and "sanitize" tests: it need not compile the others.
+if(CANOMAP_SANITIZE)
+  set_target_properties(prepare_accuracy_tests prepare_corpus_tests generator_blender_tests PROPERTIES EXCLUDE_FROM_ALL ON)
+endif()
 target_link_libraries(robot_unit_tests PRIVATE canomap_robot)
 add_test(NAME cli.grasp COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/robot/grasp_cli.sh $<TARGET_FILE:canomap> ${SYSTEM_PYTHON} ${CMAKE_BINARY_DIR}/test-scratch/grasp_cli)
 set_tests_properties(cli.grasp PROPERTIES LABELS "cli;sanitize" TIMEOUT 300)

@@ -11,6 +11,7 @@
 #include "canomap/annotator/raycast.hpp"
 #include "canomap/core/coco_rle.hpp"
 #include "canomap/core/bundle.hpp"
+#include "canomap/core/dataset_objects.hpp"
 #include "canomap/core/error.hpp"
 #include "canomap/core/files.hpp"
 #include "canomap/core/image.hpp"
@@ -82,25 +83,19 @@ DatasetObject loadDatasetObject(const fs::path& bundle, int obj_id) {
   return o;
 }
 
-DatasetModels loadDatasetModels(const fs::path& data_dir) {
+DatasetModels loadDatasetModels(const fs::path& data_dir, const BundleLocations& locations) {
   const fs::path file = data_dir / "canomap" / "objects.json";
-  JsonFields top(readJsonFile(file), file);
   DatasetModels models;
-  for (JsonFields o : top.objects("objects")) {
-    const int obj_id = int(o.integer("obj_id", 0, 1));
-    const fs::path bundle = o.string("bundle");
-    DatasetObject obj = loadDatasetObject(bundle, obj_id);
-    const int64_t render_vertices = o.integer("render_vertices");
-    const int64_t canonical_vertices = o.integer("canonical_vertices");
-    if (render_vertices != obj.render.vertexCount() || canonical_vertices != obj.canonical_vertices)
-      throw InputError(file, o.path("render_vertices"),
-                       "the bundle " + bundle.string() + " now has " + std::to_string(obj.render.vertexCount()) + " render / " +
+  for (const DatasetObjectRecord& r : readDatasetObjects(data_dir, locations)) {
+    DatasetObject obj = loadDatasetObject(r.bundle, r.obj_id);
+    if (r.render_vertices != obj.render.vertexCount() || r.canonical_vertices != obj.canonical_vertices)
+      throw InputError(file, "objects[" + r.name + "].render_vertices",
+                       "the bundle " + r.bundle.string() + " now has " + std::to_string(obj.render.vertexCount()) + " render / " +
                            std::to_string(obj.canonical_vertices) + " canonical vertices, the dataset was made with " +
-                           std::to_string(render_vertices) + " / " + std::to_string(canonical_vertices));
-    o.string("name");
-    o.finish();
+                           std::to_string(r.render_vertices) + " / " + std::to_string(r.canonical_vertices));
     models.objects.push_back(std::move(obj));
   }
+  JsonFields top(readJsonFile(file), file);
   for (const std::string& name : top.strings("clutter", {})) models.clutter[name] = readPly(data_dir / "canomap" / "clutter" / (name + ".ply"));
   return models;  // the other keys record how the dataset was made (generate checks them on --resume)
 }

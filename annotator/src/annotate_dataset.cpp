@@ -5,6 +5,7 @@
 #include <set>
 
 #include "canomap/annotator/annotate.hpp"
+#include "canomap/core/coco_cse.hpp"
 #include "canomap/core/coco_rle.hpp"
 #include "canomap/core/error.hpp"
 #include "canomap/core/image.hpp"
@@ -46,8 +47,9 @@ fs::path rgbFile(const fs::path& scene, const std::string& stem) {
 
 }  // namespace
 
-DatasetReport annotateDataset(const fs::path& data_dir, const std::string& split, const AnnotateOptions& options, bool quiet) {
-  const DatasetModels models = loadDatasetModels(data_dir);
+DatasetReport annotateDataset(const fs::path& data_dir, const std::string& split, const AnnotateOptions& options, bool quiet,
+                              const BundleLocations& locations) {
+  const DatasetModels models = loadDatasetModels(data_dir, locations);
   DatasetReport report;
   const std::vector<fs::path> scenes = sceneDirs(data_dir, split);
   int64_t total = 0;
@@ -89,8 +91,8 @@ DatasetReport annotateDataset(const fs::path& data_dir, const std::string& split
   return report;
 }
 
-DatasetReport checkDataset(const fs::path& data_dir, const std::string& split, bool quiet) {
-  const DatasetModels models = loadDatasetModels(data_dir);
+DatasetReport checkDataset(const fs::path& data_dir, const std::string& split, bool quiet, const BundleLocations& locations) {
+  const DatasetModels models = loadDatasetModels(data_dir, locations);
   DatasetReport report;
   auto problem = [&](const fs::path& file, const std::string& what) {
     report.errors.push_back(file.string() + ": " + what);
@@ -252,16 +254,13 @@ DatasetReport checkDataset(const fs::path& data_dir, const std::string& split, b
           for (size_t i = 0; i < m.size(); ++i) differ += (m[i] != 0) != (visib.pixels[i] != 0);
           if (differ) problem(scene / "scene_gt_coco.json", where + ": RLE differs from mask_visib in " + std::to_string(differ) + " pixels");
           if (ann->at("area").get<int64_t>() != count) problem(scene / "scene_gt_coco.json", where + ": area != visible pixels");
-          const auto& dx = ann->at("dp_x"), &dy = ann->at("dp_y"), &dv = ann->at("dp_vertex");
-          if (dx.size() != dy.size() || dx.size() != dv.size() || dx.empty()) problem(scene / "scene_gt_coco.json", where + ": dp_x, dp_y, dp_vertex lengths differ or are empty");
-          for (size_t i = 0; i < dx.size() && i < dy.size() && i < dv.size(); ++i) {
-            const double px = dx[i].get<double>(), py = dy[i].get<double>();
-            const int64_t v = dv[i].get<int64_t>();
-            if (!(px >= 0 && px < 256 && py >= 0 && py < 256)) problem(scene / "scene_gt_coco.json", where + ": dp_x/dp_y outside [0, 256)");
-            if (v < 0 || v >= obj->canonical_vertices) problem(scene / "scene_gt_coco.json", where + ": dp_vertex out of range");
-            if (report.errors.size() > errors_before + 20) break;
-          }
-          if (ann->at("ref_model").get<std::string>() != obj->name) problem(scene / "scene_gt_coco.json", where + ": ref_model differs from the object name");
+          // The CSE fields by the rules `train` reads them with (core/coco_cse.hpp).
+          const CseAnnotation cse = parseCseAnnotation(*ann, scene / "scene_gt_coco.json", W, H, /*require_cse=*/true, [&](const std::string& mesh) {
+            return mesh == obj->name ? obj->canonical_vertices : int64_t(0);
+          });
+          if (cse.dp_x.empty()) problem(scene / "scene_gt_coco.json", where + ": no dp_x/dp_y/dp_vertex keypoints");
+        } catch (const InputError& e) {
+          report.errors.push_back(e.what());  // names the file and the field
         } catch (const std::exception& e) {
           problem(scene / "scene_gt_coco.json", where + ": " + e.what());
         }

@@ -126,7 +126,8 @@ json toJson(const FrameSpec& s) {
           {"lights", lights},
           {"table", {{"size", {s.table_size.x(), s.table_size.y()}}, {"material", toJson(s.table_material)}}},
           {"instances", instances},
-          {"render", {{"samples", s.samples}, {"max_bounces", s.max_bounces}, {"filter_width", s.filter_width}}}};
+          {"render", {{"samples", s.samples}, {"max_bounces", s.max_bounces}, {"filter_width", s.filter_width},
+                      {"clamp_direct", s.clamp_direct}, {"clamp_indirect", s.clamp_indirect}, {"filter_glossy", s.filter_glossy}, {"caustics", s.caustics}}}};
 }
 
 FrameSpec frameSpecFromJson(const json& j, const std::filesystem::path& file) {
@@ -203,6 +204,11 @@ FrameSpec frameSpecFromJson(const json& j, const std::filesystem::path& file) {
     s.samples = int(r.integer("samples", 16, 1, 1 << 16));
     s.max_bounces = int(r.integer("max_bounces", 4, 0, 1024));
     s.filter_width = r.number("filter_width", 1.5, 0.01, 10);
+    // Absent in specs written before these existed: the settings those frames were rendered with.
+    s.clamp_direct = r.number("clamp_direct", 0.0, 0, 1e6);
+    s.clamp_indirect = r.number("clamp_indirect", 10.0, 0, 1e6);
+    s.filter_glossy = r.number("filter_glossy", 1.0, 0, 10);
+    s.caustics = r.boolean("caustics", true);
     r.finish();
   }
   f.finish();

@@ -18,6 +18,14 @@ std::string encodePng(const RgbImage& image) {
   return bytes;
 }
 
+std::string encodeJpeg(const RgbImage& image, int quality) {
+  std::string bytes;
+  auto append = [](void* context, void* data, int size) { static_cast<std::string*>(context)->append(static_cast<char*>(data), size); };
+  if (!stbi_write_jpg_to_func(append, &bytes, image.width, image.height, 3, image.pixels.data(), quality))
+    throw Error("cannot encode a " + std::to_string(image.width) + "x" + std::to_string(image.height) + " JPEG");
+  return bytes;
+}
+
 void writePng(const std::filesystem::path& path, const RgbImage& image) { writeFileAtomic(path, encodePng(image)); }
 
 RgbImage readPng(const std::filesystem::path& path) {
@@ -110,5 +118,13 @@ void writeExr(const fs::path& path, const Plane<uint32_t>& image) {
 }
 Plane<float> readImageChannel(const fs::path& path, int channel) { return readWithOiio<float>(path, OIIO::TypeDesc::FLOAT, channel, false); }
 Plane<uint32_t> readExrUint(const fs::path& path) { return readWithOiio<uint32_t>(path, OIIO::TypeDesc::UINT32, 0, true); }
+
+std::pair<int, int> imageSize(const fs::path& path) {
+  auto in = OIIO::ImageInput::open(path.string());
+  if (!in) throw InputError(path, "", "not a readable image: " + OIIO::geterror());
+  const std::pair<int, int> size{in->spec().width, in->spec().height};
+  in->close();
+  return size;
+}
 
 }  // namespace canomap

@@ -7,6 +7,8 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <cstring>
+#include <fstream>
 #include <future>
 #include <mutex>
 #include <set>
@@ -14,6 +16,7 @@
 
 #include "blender_worker.hpp"
 #include "canomap/core/bundle.hpp"
+#include "canomap/core/dataset_objects.hpp"
 #include "canomap/core/error.hpp"
 #include "canomap/core/files.hpp"
 #include "canomap/core/image.hpp"
@@ -25,6 +28,7 @@
 #include "canomap/generator/scene_config.hpp"
 #include "randomizer.hpp"
 #include "sensor_depth.hpp"
+#include "sensor_rgb.hpp"
 
 namespace canomap {
 
@@ -63,9 +67,19 @@ TriangleMesh clutterMesh(const std::string& entry) {
 // What makes two runs produce the same frames: stored in DATA/canomap/objects.json and compared
 // on --resume and when merging shards.
 json settingsOf(const SceneConfig& scene, uint64_t seed, const GenerateOptions& o) {
-  return {{"scene", scene.name}, {"seed", seed}, {"split", scene.split}, {"width", scene.camera.width}, {"height", scene.camera.height},
+  json settings = {{"scene", scene.name}, {"seed", seed}, {"split", scene.split}, {"width", scene.camera.width}, {"height", scene.camera.height},
           {"samples", scene.samples}, {"frames_per_scene", scene.frames_per_scene}, {"image_format", scene.image_format},
+
           {"depth_scale", o.annotate.depth_scale_mm}, {"keypoints", o.annotate.keypoints}};
+  if (scene.image_format == "jpg") settings["jpeg_quality"] = scene.jpeg_quality;
+  if (o.deformed_split) settings["deformed_split"] = *o.deformed_split;
+  return settings;
+}
+
+bool hasDeformedTarget(const FrameSpec& spec) {
+  for (const InstanceSpec& inst : spec.instances)
+    if (inst.target && inst.deformation.active()) return true;
+  return false;
 }
 
 bool frameComplete(const fs::path& scene_dir, const std::string& stem, const std::string& ext) {
@@ -122,6 +136,10 @@ GenerateReport generateDataset(const GenerateOptions& o) {
   if (o.resolution) scene.camera = scene.camera.resized(o.resolution->first, o.resolution->second);
   if (o.samples) scene.samples = *o.samples;
   if (o.split) scene.split = *o.split;
+  if (o.image_format) scene.image_format = *o.image_format;
+  if (o.deformed_split && (o.deformed_split->empty() || *o.deformed_split == scene.split || o.deformed_split->find('/') != std::string::npos))
+    throw InputError("", "--deformed-split", "must be a folder name other than the split (" + scene.split + ")");
+  if (scene.image_format == "auto") scene.image_format = scene.split.size() > 4 && scene.split.ends_with("_pbr") ? "jpg" : "png";
   if (o.objects.empty()) throw Error("generate needs at least one object bundle");
   if (o.frames < 1) throw Error("--frames must be at least 1");
   const std::string blender_version = generator::checkBlender(o.blender);
@@ -136,8 +154,7 @@ GenerateReport generateDataset(const GenerateOptions& o) {
     DatasetObject obj = loadDatasetObject(o.objects[i], int(i) + 1);
     if (models.objectNamed(obj.name)) throw InputError(o.objects[i], "name", "two objects are named " + obj.name + "; re-prepare one with --name");
     targets.push_back(PlaceableModel::make(obj.name, obj.obj_id, obj.render.vertices, obj.render.faces));
-    objects_json.push_back({{"obj_id", obj.obj_id}, {"name", obj.name}, {"bundle", obj.bundle.string()},
-                            {"render_vertices", obj.render.vertexCount()}, {"canonical_vertices", obj.canonical_vertices}});
+    objects_json.push_back(datasetObjectJson(ObjectBundle::open(obj.bundle), obj.obj_id, obj.render.vertexCount(), o.output));
     models.objects.push_back(std::move(obj));
   }
   json clutter_json = json::array();
@@ -158,7 +175,7 @@ GenerateReport generateDataset(const GenerateOptions& o) {
     const json before = readJsonFile(objects_file);
     if (!o.resume && !(o.shard_count > 1))
       throw Error(data.string() + " already holds a dataset: pass --resume to continue it, or choose a new folder");
-    if (before.value("settings", json()) != settings || before.value("objects", json()) != objects_json)
+    if (before.value("settings", json()) != settings || objectIdentities(before.value("objects", json())) != objectIdentities(objects_json))
       throw InputError(objects_file, "settings", "this dataset was made with other objects or settings (" + before.value("settings", json()).dump() +
                                                      "); use a new folder");
   }
@@ -179,10 +196,14 @@ GenerateReport generateDataset(const GenerateOptions& o) {
   for (const auto& [name, mesh] : models.clutter)
     blender_models[name] = {{"mesh", fs::absolute(data / "canomap" / "clutter" / (name + ".ply")).string()}, {"materials", json::array({json::object()})}};
 
-  // The frames this run renders.
+  // The frames this run renders. With a deformed split, a frame whose target is deformed goes
+  // there (same scene and image ids), so that rigid-only consumers can leave those out.
+  const generator::Randomizer randomizer(scene, &targets, &clutter, o.seed);
+  auto split_of = [&](const FrameSpec& spec) { return o.deformed_split && hasDeformedTarget(spec) ? *o.deformed_split : scene.split; };
   std::vector<int64_t> todo;
   for (int64_t f = o.shard_index; f < o.frames; f += o.shard_count) {
-    const fs::path dir = sceneDir(data, scene.split, int(f / scene.frames_per_scene));
+    const std::string split = o.deformed_split && o.resume ? split_of(randomizer.draw(f)) : scene.split;
+    const fs::path dir = sceneDir(data, split, int(f / scene.frames_per_scene));
     if (o.resume && frameComplete(dir, imageStem(int(f % scene.frames_per_scene)), scene.image_format)) {
       ++report.skipped;
       continue;
@@ -198,7 +219,6 @@ GenerateReport generateDataset(const GenerateOptions& o) {
                  (long long)report.skipped, workers, blender_version.c_str(), workers > 1 ? "s" : "", threads_per_worker,
                  threads_per_worker > 1 ? "s" : "", scene.camera.width, scene.camera.height, scene.samples);
 
-  const generator::Randomizer randomizer(scene, &targets, &clutter, o.seed);
   std::atomic<size_t> next{0};
   std::atomic<bool> stop_all{false};
   std::string fatal;
@@ -233,7 +253,7 @@ GenerateReport generateDataset(const GenerateOptions& o) {
       for (int attempt = 0; attempt < o.max_attempts && !done && !interruptRequested(); ++attempt) {
         try {
           const FrameSpec spec = randomizer.draw(f);
-          const fs::path dir = sceneDir(data, scene.split, spec.scene_id);
+          const fs::path dir = sceneDir(data, split_of(spec), spec.scene_id);
           const std::string stem = imageStem(spec.im_id);
           for (const char* sub : {"rgb", "depth", "canomap/specs", "canomap/depth", "canomap/tmp"}) fs::create_directories(dir / sub);
           // Exact deformed vertices: Blender renders them, the annotator ray-casts them.
@@ -260,7 +280,8 @@ GenerateReport generateDataset(const GenerateOptions& o) {
           writeFrameSpec(dir / "canomap" / "specs" / (stem + ".json"), spec);
           const fs::path tmp = fs::absolute(dir / "canomap" / "tmp");
           const std::string tag = stem + ".w" + std::to_string(w) + "." + std::to_string(::getpid());
-          const fs::path rgb_tmp = tmp / (tag + "." + scene.image_format), depth_tmp = tmp / (tag + ".depth.exr"), index_tmp = tmp / (tag + ".index.exr");
+          // Blender writes a lossless PNG; the camera's imperfections and the file format are ours.
+          const fs::path rgb_tmp = tmp / (tag + ".png"), depth_tmp = tmp / (tag + ".depth.exr"), index_tmp = tmp / (tag + ".index.exr");
           if (!worker.running()) {
             try {
               worker.start();
@@ -279,7 +300,7 @@ GenerateReport generateDataset(const GenerateOptions& o) {
           }
           const json reply = worker.request({{"cmd", "render"}, {"spec", toJson(spec)}, {"models", blender_models}, {"deformed", deformed},
                                              {"out", {{"rgb", rgb_tmp.string()}, {"depth", depth_tmp.string()}, {"index", o.keep_index_pass ? json(index_tmp.string()) : json(nullptr)}}},
-                                             {"threads", threads_per_worker}, {"image_format", scene.image_format}},
+                                             {"threads", threads_per_worker}, {"image_format", "png"}},
                                             o.frame_timeout_s);
           last_reply = std::chrono::steady_clock::now();
           if (!first_reply) first_reply = last_reply;
@@ -299,13 +320,16 @@ GenerateReport generateDataset(const GenerateOptions& o) {
                 fs::create_directories(dir / "canomap" / "index");
                 fs::rename(index_tmp, dir / "canomap" / "index" / (stem + ".exr"));
               }
+              const RgbImage rendered = readPng(rgb_tmp);
               if (scene.sensor_depth) {
                 fs::create_directories(dir / "canomap" / "depth_sensor");
-                const RgbImage rgb = scene.image_format == "png" ? readPng(rgb_tmp) : RgbImage();
                 writePng16(dir / "canomap" / "depth_sensor" / (stem + ".png"),
-                           toBopDepth(generator::sensorDepth(z_m, rgb, spec.camera, spec.seed), o.annotate.depth_scale_mm));
+                           toBopDepth(generator::sensorDepth(z_m, rendered, spec.camera, spec.seed), o.annotate.depth_scale_mm));
               }
-              fs::rename(rgb_tmp, dir / "rgb" / (stem + "." + scene.image_format));
+              const RgbImage shown = generator::sensorRgb(rendered, spec.seed, scene.sensor_rgb);
+              writeFileAtomic(dir / "rgb" / (stem + "." + scene.image_format),
+                              scene.image_format == "jpg" ? encodeJpeg(shown, scene.jpeg_quality) : encodePng(shown));
+              fs::remove(rgb_tmp);
               const auto t_annotate = std::chrono::steady_clock::now();
               annotateFrame(dir, spec, models, annotate);  // writes the completion marker last
               const double annotate_s = seconds(t_annotate);
@@ -352,7 +376,10 @@ GenerateReport generateDataset(const GenerateOptions& o) {
   bar.finish();
 
   // Scene files from every frame present (also those of earlier runs and other shards).
-  for (int64_t f = 0; f < o.frames; f += scene.frames_per_scene) touched_scenes.insert(sceneDir(data, scene.split, int(f / scene.frames_per_scene)));
+  for (int64_t f = 0; f < o.frames; f += scene.frames_per_scene) {
+    touched_scenes.insert(sceneDir(data, scene.split, int(f / scene.frames_per_scene)));
+    if (o.deformed_split) touched_scenes.insert(sceneDir(data, *o.deformed_split, int(f / scene.frames_per_scene)));
+  }
   for (const fs::path& dir : touched_scenes) {
     if (!fs::is_directory(dir)) continue;
     std::error_code ec;
@@ -365,42 +392,113 @@ GenerateReport generateDataset(const GenerateOptions& o) {
   return report;
 }
 
-void mergeDatasets(const std::vector<fs::path>& shards, const fs::path& output, bool quiet) {
+namespace {
+
+bool sameContents(const fs::path& a, const fs::path& b) {
+  std::error_code ec;
+  if (fs::file_size(a, ec) != fs::file_size(b, ec) || ec) return false;
+  std::ifstream fa(a, std::ios::binary), fb(b, std::ios::binary);
+  std::vector<char> ba(1 << 16), bb(1 << 16);
+  while (fa && fb) {
+    fa.read(ba.data(), std::streamsize(ba.size()));
+    fb.read(bb.data(), std::streamsize(bb.size()));
+    if (fa.gcount() != fb.gcount() || std::memcmp(ba.data(), bb.data(), size_t(fa.gcount())) != 0) return false;
+  }
+  return fa.eof() && fb.eof();
+}
+
+// Files a merge rebuilds or leaves behind instead of copying: the scene files (assembled from the
+// frames' annotation files), the shard's objects.json (rewritten for the output), its logs and
+// temporaries.
+bool mergeSkips(const fs::path& rel, const std::vector<std::string>& splits) {
+  const std::string name = rel.filename().string();
+  if (name.empty() || name[0] == '.') return true;
+  const std::string s = rel.generic_string();
+  if (s == "canomap/objects.json" || s.rfind("canomap/logs/", 0) == 0 || s.find("/canomap/tmp/") != std::string::npos) return true;
+  const bool in_scene = std::distance(rel.begin(), rel.end()) == 3 &&
+                        std::find(splits.begin(), splits.end(), rel.begin()->string()) != splits.end();  // SPLIT/SCENE/FILE
+  return in_scene && (name == "scene_gt.json" || name == "scene_camera.json" || name == "scene_gt_info.json" || name == "scene_gt_coco.json");
+}
+
+}  // namespace
+
+void mergeDatasets(const std::vector<fs::path>& shards, const fs::path& output, const BundleLocations& locations, bool quiet) {
   if (shards.empty()) throw Error("merge needs at least one shard");
   json first;
   for (const fs::path& shard : shards) {
     const fs::path file = shard / "canomap" / "objects.json";
+    if (!fs::exists(file)) throw InputError(file, "", "missing: not a dataset made by canomap generate");
     const json j = readJsonFile(file);
     if (first.is_null()) first = j;
-    else if (j.value("settings", json()) != first.value("settings", json()) || j.value("objects", json()) != first.value("objects", json()))
+    else if (j.value("settings", json()) != first.value("settings", json()) || objectIdentities(j.value("objects", json())) != objectIdentities(first.value("objects", json())))
       throw InputError(file, "settings", "this shard was made with other objects or settings than " + shards[0].string());
   }
-  const std::string split = first.at("settings").at("split").get<std::string>();
-  if (fs::exists(output / "canomap" / "objects.json") && readJsonFile(output / "canomap" / "objects.json").value("settings", json()) != first.at("settings"))
-    throw InputError(output / "canomap" / "objects.json", "settings", "the output holds a different dataset");
-  int64_t copied = 0;
+  // The bundles, from whichever shard's record finds them (shards made on other machines record
+  // other paths).
+  std::vector<DatasetObjectRecord> records;
+  for (size_t i = 0; i < shards.size() && records.empty(); ++i) {
+    try {
+      records = readDatasetObjects(shards[i], locations);
+    } catch (const InputError&) {
+      if (i + 1 == shards.size()) throw;
+    }
+  }
+  std::vector<std::string> splits{first.at("settings").at("split").get<std::string>()};
+  if (first.at("settings").value("deformed_split", json()).is_string()) splits.push_back(first.at("settings").at("deformed_split").get<std::string>());
+  const fs::path output_objects = output / "canomap" / "objects.json";
+  if (fs::exists(output_objects)) {
+    const json before = readJsonFile(output_objects);
+    if (before.value("settings", json()) != first.at("settings") || objectIdentities(before.value("objects", json())) != objectIdentities(first.value("objects", json())))
+      throw InputError(output_objects, "settings", "the output holds a different dataset");
+  }
+  // Every file not already in the output with the same bytes is copied under a temporary name and
+  // renamed: an interrupted merge leaves no truncated file, and running it again completes it (a
+  // file an older merge left truncated differs and is copied again). The frames' completion
+  // markers go last, so that a frame is never marked complete before its files are there.
+  int64_t copied = 0, present = 0;
+  fs::create_directories(output);
   for (const fs::path& shard : shards) {
-    if (fs::equivalent(shard, output.empty() ? shard : (fs::exists(output) ? output : shard)) && fs::exists(output)) continue;
+    if (fs::equivalent(shard, output)) continue;
+    std::vector<fs::path> files, markers;
     for (const auto& e : fs::recursive_directory_iterator(shard)) {
       if (!e.is_regular_file()) continue;
       const fs::path rel = fs::relative(e.path(), shard);
-      const std::string top = rel.begin()->string();
-      if (rel.filename().string()[0] == '.' || rel.string().find("canomap/tmp/") != std::string::npos) continue;
-      const fs::path target = output / rel;
-      fs::create_directories(target.parent_path());
-      if (!fs::exists(target)) {
-        fs::copy_file(e.path(), target);
+      if (mergeSkips(rel, splits)) continue;
+      (rel.parent_path().filename() == "annotations" ? markers : files).push_back(rel);
+    }
+    std::sort(files.begin(), files.end());
+    std::sort(markers.begin(), markers.end());
+    files.insert(files.end(), markers.begin(), markers.end());
+    ProgressBar bar("merge " + shard.filename().string(), int64_t(files.size()), "files", !quiet);
+    for (const fs::path& rel : files) {
+      if (interruptRequested()) throw Interrupted();
+      const fs::path source = shard / rel, target = output / rel;
+      if (fs::exists(target) && sameContents(source, target)) {
+        ++present;
+      } else {
+        fs::create_directories(target.parent_path());
+        const fs::path tmp = temporaryPathFor(target);
+        fs::copy_file(source, tmp, fs::copy_options::overwrite_existing);
+        fs::rename(tmp, target);
         ++copied;
       }
-      (void)top;
+      bar.advance();
     }
+    bar.finish();
   }
-  const DatasetModels models = loadDatasetModels(output);
+  json merged = first;
+  merged["objects"] = relocatedObjects(records, output);
+  fs::create_directories(output / "canomap");
+  writeFileAtomic(output_objects, merged.dump(2) + "\n", /*durable=*/true);
+  const DatasetModels models = loadDatasetModels(output, locations);
   int scenes = 0;
-  if (fs::is_directory(output / split))
-    for (const auto& e : fs::directory_iterator(output / split))
-      if (e.is_directory()) assembleScene(e.path(), models), ++scenes;
-  if (!quiet) std::fprintf(stderr, "merge: %lld files copied into %s, %d scene%s assembled\n", (long long)copied, output.c_str(), scenes, scenes == 1 ? "" : "s");
+  for (const std::string& s : splits)
+    if (fs::is_directory(output / s))
+      for (const auto& e : fs::directory_iterator(output / s))
+        if (e.is_directory()) assembleScene(e.path(), models), ++scenes;
+  if (!quiet)
+    std::fprintf(stderr, "merge: %lld files copied into %s (%lld already there), %d scene%s assembled\n", (long long)copied, output.c_str(),
+                 (long long)present, scenes, scenes == 1 ? "" : "s");
 }
 
 }  // namespace canomap

@@ -132,6 +132,10 @@ FrameSpec Randomizer::drawOnce(int64_t frame, uint64_t seed) const {
   s.samples = scene_.samples;
   s.max_bounces = scene_.max_bounces;
   s.filter_width = scene_.filter_width;
+  s.clamp_direct = scene_.clamp_direct;
+  s.clamp_indirect = scene_.clamp_indirect;
+  s.filter_glossy = scene_.filter_glossy;
+  s.caustics = scene_.caustics;
   s.table_size = {scene_.table_width, scene_.table_depth};
   s.table_material = randomMaterial(rng, scene_.table_patterns, 0.15);
   s.environment_map = rng.pick(scene_.environment_maps).string();

@@ -105,7 +105,12 @@ SceneConfig loadSceneConfig(const std::string& name_or_path, const fs::path& sce
     s.samples = int(r.integer("samples", s.samples, 1, 65536));
     s.max_bounces = int(r.integer("max_bounces", s.max_bounces, 0, 1024));
     s.filter_width = r.number("filter_width_px", s.filter_width, 0.01, 10);
-    s.image_format = r.string("image_format", s.image_format, {"png", "jpg"});
+    s.clamp_direct = r.number("clamp_direct", s.clamp_direct, 0, 1e6);
+    s.clamp_indirect = r.number("clamp_indirect", s.clamp_indirect, 0, 1e6);
+    s.filter_glossy = r.number("filter_glossy", s.filter_glossy, 0, 10);
+    s.caustics = r.boolean("caustics", s.caustics);
+    s.image_format = r.string("image_format", s.image_format, {"auto", "png", "jpg"});
+    s.jpeg_quality = int(r.integer("jpeg_quality", s.jpeg_quality, 1, 100));
     r.finish();
   }
   {
@@ -183,6 +188,15 @@ SceneConfig loadSceneConfig(const std::string& name_or_path, const fs::path& sce
     d.finish();
   }
   s.sensor_depth = f.boolean("sensor_depth", s.sensor_depth);
+  {
+    JsonFields c = f.object("sensor_rgb");
+    s.sensor_rgb.enabled = c.boolean("enabled", s.sensor_rgb.enabled);
+    s.sensor_rgb.shot_noise = c.range("shot_noise", s.sensor_rgb.shot_noise, 0, 1);
+    s.sensor_rgb.read_noise = c.range("read_noise", s.sensor_rgb.read_noise, 0, 1);
+    s.sensor_rgb.blur_px = c.range("blur_px", s.sensor_rgb.blur_px, 0, 10);
+    s.sensor_rgb.white_balance = c.number("white_balance", s.sensor_rgb.white_balance, 0, 1);
+    c.finish();
+  }
   f.finish();
   return s;
 }

@@ -35,7 +35,7 @@ Plane<float> sensorDepth(const Plane<float>& exact, const RgbImage& rgb, const C
         if (n.norm() > 0 && std::abs(n.normalized().dot(ray)) < m.grazing_cos) continue;
       }
       if (rgb.width == W && rgb.height == H) {
-        const uint8_t* c = const_cast<RgbImage&>(rgb).at(x, y);
+        const uint8_t* c = rgb.at(x, y);
         const double lum = 0.2126 * srgbToLinear(c[0] / 255.0) + 0.7152 * srgbToLinear(c[1] / 255.0) + 0.0722 * srgbToLinear(c[2] / 255.0);
         if (lum < m.dark_luminance && u_dark < m.dark_dropout) continue;
       }

@@ -163,8 +163,11 @@ EvalReport runEval(const EvalOptions& o) {
   const fs::path objects_file = o.data / "canomap" / "objects.json";
   if (!fs::exists(objects_file)) throw InputError(objects_file, "", "missing: eval needs a dataset made by canomap generate (its ground truth)");
   JsonFields top(readJsonFile(objects_file), objects_file);
-  const std::string split = o.split.empty() ? top.object("settings").string("split", "train_pbr") : o.split;
-  const DatasetModels models = loadDatasetModels(o.data);
+  // Default: the dataset's split, and its deformed split when it has one (generate --deformed-split).
+  std::vector<std::string> splits{o.split.empty() ? top.object("settings").string("split", "train_pbr") : o.split};
+  if (o.split.empty() && top.object("settings").has("deformed_split") && fs::is_directory(o.data / top.object("settings").string("deformed_split")))
+    splits.push_back(top.object("settings").string("deformed_split"));
+  const DatasetModels models = loadDatasetModels(o.data, o.bundles);
 
   // Dataset obj_id -> model object; per model object its bundle's geodesics and the render mesh tree.
   std::map<int, int> model_index;
@@ -213,28 +216,35 @@ EvalReport runEval(const EvalOptions& o) {
   }
   const size_t NV = variants.size();
 
-  std::vector<FrameRef> frames = listSplitFrames(o.data / split, o.depth_source);
+  std::vector<FrameRef> frames;
+  std::vector<fs::path> frame_scene;  // each frame's scene folder
+  for (const std::string& split : splits)
+    for (FrameRef& ref : listSplitFrames(o.data / split, o.depth_source)) {
+      frame_scene.push_back(sceneDir(o.data, split, ref.scene_id));
+      frames.push_back(std::move(ref));
+    }
   if (o.max_images > 0 && int(frames.size()) > o.max_images) frames.resize(size_t(o.max_images));
   fs::create_directories(o.output);
   const fs::path overlays = o.output / "overlays";
   fs::create_directories(overlays);
 
   std::vector<TargetScore> scores;
-  std::map<int, json> scene_gt, scene_info;
+  std::map<fs::path, json> scene_gt, scene_info;
   double network_ms = 0, decode_ms = 0, matching_ms = 0, pose_ms = 0;
   int failed_frames = 0, evaluated_frames = 0, image_width = 0;
   ProgressBar bar("eval", int64_t(frames.size()), "images", !o.quiet);
-  for (const FrameRef& ref : frames) {
+  for (size_t fi = 0; fi < frames.size(); ++fi) {
+    const FrameRef& ref = frames[fi];
     throwIfInterrupted();
-    const fs::path scene = sceneDir(o.data, split, ref.scene_id);
+    const fs::path& scene = frame_scene[fi];
     try {
-      if (!scene_gt.count(ref.scene_id)) {
-        scene_gt[ref.scene_id] = readJsonFile(scene / "scene_gt.json");
-        scene_info[ref.scene_id] = readJsonFile(scene / "scene_gt_info.json");
+      if (!scene_gt.count(scene)) {
+        scene_gt[scene] = readJsonFile(scene / "scene_gt.json");
+        scene_info[scene] = readJsonFile(scene / "scene_gt_info.json");
       }
       const std::string key = std::to_string(ref.im_id), stem = imageStem(ref.im_id);
-      const json& gts = scene_gt[ref.scene_id].at(key);
-      const json& infos = scene_info[ref.scene_id].at(key);
+      const json& gts = scene_gt[scene].at(key);
+      const json& infos = scene_info[scene].at(key);
       const FrameSpec spec = readFrameSpec(scene / "canomap" / "specs" / (stem + ".json"));
       const FrameScene gt_scene = buildFrameScene(scene, spec, models, 1);
       const Frame frame = loadFrame(ref);
@@ -402,7 +412,9 @@ EvalReport runEval(const EvalOptions& o) {
   std::ostringstream md;
   md << "# canomap eval\n\n";
   md << "- model: `" << o.model.string() << "` (network: " << est.backend() << ")\n";
-  md << "- data: `" << (o.data / split).string() << "`, depth: " << o.depth_source << "; " << evaluated_frames << " frames (" << failed_frames
+  std::string split_list;
+  for (const std::string& s : splits) split_list += (split_list.empty() ? "" : "`, `") + (o.data / s).string();
+  md << "- data: `" << split_list << "`, depth: " << o.depth_source << "; " << evaluated_frames << " frames (" << failed_frames
      << " failed), " << scores.size() << " targets (" << select(1).size() << " rigid, " << select(2).size() << " deformed)\n";
   md << "- parts: " << (o.parts.empty() ? "six patches around the extreme vertices along +-x, +-y, +-z (geodesic radius 0.1 diameter)" : o.parts.string())
      << "\n";

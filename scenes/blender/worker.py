@@ -310,6 +310,10 @@ class Worker:
         scene.cycles.samples = r["samples"]
         scene.cycles.max_bounces = r["max_bounces"]
         scene.cycles.filter_width = r["filter_width"]
+        scene.cycles.sample_clamp_direct = r.get("clamp_direct", 0.0)
+        scene.cycles.sample_clamp_indirect = r.get("clamp_indirect", 10.0)
+        scene.cycles.blur_glossy = r.get("filter_glossy", 1.0)
+        scene.cycles.caustics_reflective = scene.cycles.caustics_refractive = r.get("caustics", True)
         scene.cycles.seed = spec["cycles_seed"]
         scene.render.threads = max(1, int(req.get("threads", 1)))
 

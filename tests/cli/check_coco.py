@@ -143,4 +143,5 @@ def main():
     print(f"check_coco: {checked} annotations valid")
 
 
-main()
+if __name__ == "__main__":
+    main()

@@ -16,7 +16,7 @@ fail() { echo "FAIL: $*" >&2; exit 1; }
 "$CANOMAP" prepare /usr/share/assimp/models/Collada/duck.dae -o duck --diameter 0.12 -q > /dev/null
 "$CANOMAP" generate duck -o data -n 16 --resolution 160x120 --samples 4 --seed 2 -q > /dev/null
 "$CANOMAP" generate duck -o held -n 4 --resolution 160x120 --samples 4 --seed 9 -q > /dev/null
-"$CANOMAP" train data --steps 60 --batch 4 --input 160x120 --validate-every 1000 --seed 5 -j 2 -q -o run > /dev/null
+"$CANOMAP" train data --steps 120 --batch 4 --input 160x120 --validate-every 1000 --seed 5 -j 2 -q -o run > /dev/null
 "$CANOMAP" export run -o duck.cmap --onnx duck.onnx > /dev/null
 
 # Parts: the duck's front and back halves along its canonical x axis.
@@ -73,7 +73,7 @@ print(f"results.csv: {len(rows)} estimates read by bop_toolkit's inout.load_bop_
 PY
 
 # One image given alone: the same poses as in the folder run.
-"$CANOMAP" infer duck.cmap $SPLIT/000000/rgb/000001.png --depth $SPLIT/000000/depth/000001.png \
+"$CANOMAP" infer duck.cmap $SPLIT/000000/rgb/000001.jpg --depth $SPLIT/000000/depth/000001.png \
     --intrinsics $SPLIT/000000/scene_camera.json --parts parts.json -o one --quiet > /dev/null || fail "infer on one image"
 "$PYTHON" - <<'PY'
 import json
@@ -153,7 +153,7 @@ print(f"eval: ADD-S and MSSD of {checked} targets equal bop_toolkit's adi and ms
 PY
 
 # Bad inputs: one clear line naming the file, a non-zero exit, nothing written.
-IMG=$SPLIT/000000/rgb/000000.png DEPTH=$SPLIT/000000/depth/000000.png CAM=$SPLIT/000000/scene_camera.json
+IMG=$SPLIT/000000/rgb/000000.jpg DEPTH=$SPLIT/000000/depth/000000.png CAM=$SPLIT/000000/scene_camera.json
 expect_error() {  # expect_error WHAT PATTERN -- command...
   local what=$1 pattern=$2
   shift 3
@@ -177,8 +177,8 @@ expect_error "a foreign model" "checkpoint.pt.*canomap_config" -- "$CANOMAP" inf
 expect_error "parts out of range" "bad_parts.json.*parts\[0\].vertices" -- "$CANOMAP" infer duck.cmap $IMG --intrinsics $CAM --parts bad_parts.json -o bad7
 for d in bad1 bad2 bad3 bad4 bad5 bad6 bad7; do [ ! -e $d ] || [ -z "$(ls -A $d)" ] || fail "$d: a failed run left files"; done
 # A folder with one broken frame: reported, the others still inferred, exit status 1.
-cp -r held broken && echo "not a png" > broken/train_pbr/000000/rgb/000002.png
+cp -r held broken && echo "not a jpeg" > broken/train_pbr/000000/rgb/000002.jpg
 if "$CANOMAP" infer duck.cmap broken/train_pbr -o inf_broken --quiet > broken.log 2>&1; then fail "a broken frame gave exit status 0"; fi
-grep -q "000002.png.*frame skipped" broken.log || fail "the broken frame was not named: $(cat broken.log)"
+grep -q "000002.jpg.*frame skipped" broken.log || fail "the broken frame was not named: $(cat broken.log)"
 [ "$(ls inf_broken/*.json | wc -l)" -eq 3 ] || fail "the other frames were not inferred"
 echo "infer/eval: all checks passed"

@@ -81,9 +81,42 @@ print(f"validation at steps 100, 200, 300: geodesic error median {f('val_median_
 for key in ("val_median_ge", "val_mean_ge"):
     assert float(val[-1][key]) < float(val[0][key]), f"the validation geodesic error ({key}) did not fall"
 assert float(val[-1]["val_gps"]) > float(val[0]["val_gps"]), "the validation GPS did not rise"
-# The error up to the duck's mirror is a pointwise minimum with the plain error: never above it.
-print(f"median up to the mirror: {f('val_median_ge_mirror')}")
-assert all(0 <= float(v["val_median_ge_mirror"]) <= float(v["val_median_ge"]) for v in val), "val_median_ge_mirror exceeds val_median_ge"
+PY
+# The last validation's metrics recomputed by NumPy and SciPy from its point pairs
+# (val_correspondences.npy), the bundle's geodesics.npy, and the mirror map made here from
+# canonical.ply and object.json's symmetry plane: the trainer's metric code checked against them.
+"$PYTHON" - learn duck <<'PY'
+import csv, json, sys
+import numpy as np
+from scipy.spatial import cKDTree
+run, bundle = sys.argv[1:]
+last = [r for r in csv.DictReader(open(f"{run}/metrics.csv")) if r["val_median_ge"]][-1]
+pairs = np.load(f"{run}/val_correspondences.npy")
+assert pairs.ndim == 2 and pairs.shape[1] == 3 and len(pairs) > 100 and (pairs[:, 0] == 0).all(), pairs.shape
+info = json.load(open(f"{bundle}/object.json"))
+geo = np.load(f"{bundle}/geodesics.npy", mmap_mode="r")
+d = info["diameter_m"]
+gt, pred = pairs[:, 1], pairs[:, 2]
+g = np.array([geo[p, v] for p, v in zip(pred, gt)], np.float64)  # float16 metres, as the trainer reads them
+err = np.sort(g / d)
+data = open(f"{bundle}/canonical.ply", "rb").read()
+header, body = data.split(b"end_header\n", 1)
+n = int([l for l in header.decode().splitlines() if l.startswith("element vertex")][0].split()[-1])
+props = [l.split()[1:] for l in header.decode().splitlines() if l.startswith("property") and "list" not in l]
+dt = np.dtype([(name, {"float": "<f4", "double": "<f8", "uchar": "u1"}[t]) for t, name in props])
+xyz = np.stack([np.frombuffer(body, dt, n)[c].astype(np.float64) for c in "xyz"], 1)
+axis = "xyz".index(info["symmetry"]["plane_normal_axis"])
+reflected = xyz.copy()
+reflected[:, axis] = 2 * info["symmetry"]["plane_point"][axis] - reflected[:, axis]
+flip = cKDTree(xyz).query(reflected)[1]
+mirror = np.minimum(g, np.array([geo[p, flip[v]] for p, v in zip(pred, gt)], np.float64)) / d
+kappa = 0.15 * d
+ref = {"val_median_ge": err[len(err) // 2], "val_mean_ge": err.mean(), "val_under_5": (err < 0.05).mean(), "val_under_10": (err < 0.10).mean(),
+       "val_gps": np.exp(-g * g / (2 * kappa * kappa)).mean(), "val_median_ge_mirror": np.sort(mirror)[len(mirror) // 2]}
+for key, want in ref.items():
+    got = float(last[key])
+    assert abs(got - want) <= 1e-4 + 1e-4 * abs(want), f"{key}: trainer {got}, NumPy {want}"
+print(f"validation metrics of {len(pairs)} points recomputed by NumPy: " + ", ".join(f"{k} {v:.4f}" for k, v in ref.items()))
 PY
 # detectron2-style input: the same scene as a bare COCO file (uncompressed RLE masks; polygons are
 # unit-tested), no canomap extras, images under --image-root: the same first loss as the canomap dataset
@@ -122,9 +155,19 @@ COCO_TRAIN=("$CANOMAP" train coco.json --bundle duck --image-root "$scene" --ste
   fail "COCO input trains differently: $(sed -n 2p coco_run/metrics.csv) vs $(sed -n 2p native_run/metrics.csv)"
 echo "detectron2-style COCO input: first losses identical to the canomap dataset's"
 
-for png in full/curves.png full/val_canonical_map.png; do
-  head -c 8 $png | od -An -c | grep -q "P   N   G" || fail "$png is not a PNG"
-done
+# The plots decode (OpenCV) and hold drawings: curves in several colours, canonical-map overlays
+# with the input image beside them.
+"$PYTHON" - full/curves.png full/val_canonical_map.png <<'PY'
+import sys
+import cv2
+import numpy as np
+for path in sys.argv[1:]:
+    im = cv2.imread(path, cv2.IMREAD_COLOR)
+    assert im is not None, f"{path} does not decode"
+    colours = len(np.unique(im.reshape(-1, 3), axis=0))
+    assert im.shape[0] >= 120 and im.shape[1] >= 300 and colours >= 50, f"{path}: {im.shape}, {colours} colours"
+    print(f"{path}: {im.shape[1]}x{im.shape[0]}, {colours} colours")
+PY
 # A run stopped early (--stop-after) is scored at the step it stopped.
 grep -q "^10,,,,,,,," halves/metrics.csv || fail "no validation at the --stop-after step"
 [ -s full/config.json ] || fail "no config.json"
@@ -163,6 +206,25 @@ expect_error 1 "ref_model.*unknown mesh duck.*--bundle" "$CANOMAP" train coco.js
 expect_error 1 "coco_bad.json: annotations\[id [0-9]*\].dp_x: dp_x, dp_y and dp_vertex differ" "$CANOMAP" train coco_bad.json --bundle duck --image-root "$scene" -o bad5 --steps 1 -q
 expect_error 1 "file_name.*no such file" "$CANOMAP" train coco.json --bundle duck -o bad6 --steps 1 -q
 "$PYTHON" -c "import json; c = json.load(open('coco.json')); c['annotations'][0]['bbox'] = 'wide'; json.dump(c, open('coco_type.json', 'w'))"
-expect_error 1 "coco_type.json: .*json.exception" "$CANOMAP" train coco_type.json --bundle duck --image-root "$scene" -o bad7 --steps 1 -q
-for d in bad1 bad2 bad3 bad4 bad5 bad6 bad7; do [ ! -e $d ] || fail "$d/ left behind"; done
+expect_error 1 "coco_type.json: annotations\[id [0-9]*\].bbox: expected an array" "$CANOMAP" train coco_type.json --bundle duck --image-root "$scene" -o bad7 --steps 1 -q
+# Found before the run folder is made (they used to surface in a loader thread, or without the
+# file): an image size that disagrees with the file, a broken RLE, and dp_x out of [0, 256) (the
+# rule annotate --check applies: core/coco_cse.cpp).
+"$PYTHON" -c "import json; c = json.load(open('coco.json')); c['images'][0]['width'] = 200; json.dump(c, open('coco_size.json', 'w'))"
+expect_error 1 "coco_size.json: images\[id 0\].width: 200x120 but .*000000.jpg is 160x120" "$CANOMAP" train coco_size.json --bundle duck --image-root "$scene" -o bad8 --steps 1 -q
+"$PYTHON" - "$scene/scene_gt_coco.json" <<'PY'
+import json, sys
+c = json.load(open(sys.argv[1]))
+c["annotations"][0]["segmentation"]["counts"] = c["annotations"][0]["segmentation"]["counts"][:3]
+json.dump(c, open("coco_rle.json", "w"))
+c = json.load(open(sys.argv[1]))
+c["annotations"][0]["dp_x"][0] = 300.0
+json.dump(c, open("coco_dpx.json", "w"))
+PY
+expect_error 1 "coco_rle.json: annotations\[id [0-9]*\].segmentation.counts: RLE covers" "$CANOMAP" train coco_rle.json --bundle duck --image-root "$scene" -o bad9 --steps 1 -q
+expect_error 1 "coco_dpx.json: annotations\[id [0-9]*\].dp_x: entry 0 = 300.0 is outside \[0, 256)" "$CANOMAP" train coco_dpx.json --bundle duck --image-root "$scene" -o bad10 --steps 1 -q
+cp -r data data_dpx && cp coco_dpx.json data_dpx/train_pbr/000000/scene_gt_coco.json
+set +e; "$CANOMAP" annotate data_dpx --check -q > /dev/null 2> check_dpx.err; set -e
+grep -q "dp_x: entry 0 = 300.0 is outside \[0, 256)" check_dpx.err || fail "annotate --check applies other dp_x rules than train: $(cat check_dpx.err)"
+for d in bad1 bad2 bad3 bad4 bad5 bad6 bad7 bad8 bad9 bad10; do [ ! -e $d ] || fail "$d/ left behind"; done
 echo "train.sh: OK"

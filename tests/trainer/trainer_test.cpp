@@ -188,6 +188,7 @@ TEST(Augmentation, FlipMirrorsTheImageAndMapsVerticesThroughTheSymmetry) {
   const Sample flipped = makeSample(r, set, a, 123);
   ASSERT_FALSE(plain.flipped);
   ASSERT_TRUE(flipped.flipped);
+  ASSERT_EQ(plain.points.size(), 3u) << "all three keypoints lie in the image";
   ASSERT_EQ(plain.points.size(), flipped.points.size());
   for (size_t i = 0; i < plain.points.size(); ++i) {
     EXPECT_NEAR(flipped.points[i].x, 63.0f - plain.points[i].x, 1e-4);
@@ -203,6 +204,53 @@ TEST(Augmentation, FlipMirrorsTheImageAndMapsVerticesThroughTheSymmetry) {
   // The segmentation target is mirrored too (stride-4 cells).
   for (int y = 0; y < 12; ++y)
     for (int x = 0; x < 16; ++x) EXPECT_EQ(flipped.segmentation[size_t(y) * 16 + x], plain.segmentation[size_t(y) * 16 + (15 - x)]);
+}
+
+TEST(Labels, IgnoredInstancesLeaveTheSegmentationLossAndIdsPast255DoNotWrap) {
+  const auto dir = test::scratchDir("trainer_ignore");
+  // 320 instances of one object, each a 4 x 4 square on a 20 x 16 grid of a 80 x 64 image;
+  // instances 256 and up are marked ignore. With 8-bit instance labels, instance 256 would read
+  // as instance 0 and train as object.
+  const int W = 80, H = 64;
+  writePng(dir / "im.png", RgbImage(W, H, 128));
+  TrainingSet set;
+  auto obj = std::make_shared<ObjectData>();
+  obj->name = "thing";
+  obj->vertices = 4;
+  set.objects.push_back(obj);
+  ImageRecord r;
+  r.image = dir / "im.png";
+  r.width = W, r.height = H;
+  for (int k = 0; k < 320; ++k) {
+    const int x0 = (k % 20) * 4, y0 = (k / 20) * 4;
+    std::vector<uint8_t> mask(size_t(W) * H, 0);
+    for (int y = y0; y < y0 + 4; ++y)
+      for (int x = x0; x < x0 + 4; ++x) mask[size_t(y) * W + x] = 1;
+    InstanceLabel inst;
+    inst.bbox[0] = float(x0), inst.bbox[1] = float(y0), inst.bbox[2] = inst.bbox[3] = 4;
+    inst.rle = encodeCocoRle(mask, W, H);
+    inst.ignore = k >= 256;
+    inst.keypoints = {{float(x0) + 1.5f, float(y0) + 1.5f, k % 4}};
+    r.instances.push_back(inst);
+  }
+  AugmentOptions a;
+  a.width = W, a.height = H, a.augment = false, a.dense_points = 0;
+  const Sample s = makeSample(r, set, a, 1);
+  // Stride-4 cells: cell (x, y) is instance y * 20 + x.
+  int object_cells = 0, ignored_cells = 0;
+  for (int y = 0; y < H / 4; ++y)
+    for (int x = 0; x < W / 4; ++x) {
+      const int64_t label = s.segmentation[size_t(y) * (W / 4) + x];
+      if (y * 20 + x >= 256) EXPECT_EQ(label, kIgnoreLabel) << "cell " << x << "," << y;
+      else EXPECT_EQ(label, 1) << "cell " << x << "," << y;
+      object_cells += label == 1, ignored_cells += label == kIgnoreLabel;
+    }
+  EXPECT_EQ(object_cells, 256);
+  EXPECT_EQ(ignored_cells, 64);
+  EXPECT_EQ(s.points.size(), 256u) << "ignored instances give no keypoints";
+  int peaks = 0;
+  for (float w : s.size_weight) peaks += w > 0;
+  EXPECT_EQ(peaks, 256) << "ignored instances give no centre peak";
 }
 
 }  // namespace

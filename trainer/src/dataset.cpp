@@ -9,6 +9,7 @@
 #include <cstring>
 
 #include "canomap/core/bundle.hpp"
+#include "canomap/core/coco_cse.hpp"
 #include "canomap/core/coco_rle.hpp"
 #include "canomap/core/error.hpp"
 #include "canomap/core/image.hpp"
@@ -98,9 +99,7 @@ std::vector<uint8_t> rasterizePolygons(const std::vector<std::vector<double>>& p
 
 namespace {
 
-std::string annotationField(const json& a, const char* key) {
-  return "annotations[id " + std::to_string(a.value("id", 0)) + "]." + key;
-}
+std::string annotationField(const json& a, const char* key) { return cocoField("annotations", a, key); }
 
 // COCO's three mask forms as compressed RLE: an RLE whose counts are a string, an uncompressed
 // RLE (counts a list of run lengths, column-major, starting with zeros), or polygons.
@@ -110,16 +109,28 @@ std::string maskAsRle(const json& a, const fs::path& coco_file, int width, int h
   const json& seg = a.at("segmentation");
   std::vector<uint8_t> mask(size_t(width) * size_t(height), 0);
   if (seg.is_object()) {
+    if (!seg.contains("counts")) throw InputError(coco_file, field + ".counts", "missing");
     const json& counts = seg.at("counts");
-    if (seg.contains("size") && (seg.at("size").at(0).get<int>() != height || seg.at("size").at(1).get<int>() != width))
-      throw InputError(coco_file, field + ".size", "is not the image's [height, width]");
+    if (seg.contains("size")) {
+      const json& size = seg.at("size");
+      if (!size.is_array() || size.size() != 2 || !size[0].is_number_integer() || !size[1].is_number_integer())
+        throw InputError(coco_file, field + ".size", "expected [height, width]");
+      if (size[0].get<int64_t>() != height || size[1].get<int64_t>() != width)
+        throw InputError(coco_file, field + ".size", size.dump() + " is not the image's [height, width] [" + std::to_string(height) + ", " + std::to_string(width) + "]");
+    }
     if (counts.is_string()) {
-      decodeCocoRle(counts.get<std::string>(), width, height);  // validates it
+      try {
+        decodeCocoRle(counts.get<std::string>(), width, height);  // validates it
+      } catch (const std::exception& e) {
+        throw InputError(coco_file, field + ".counts", e.what());
+      }
       return counts.get<std::string>();
     }
+    if (!counts.is_array()) throw InputError(coco_file, field + ".counts", "expected an RLE string or a list of run lengths");
     size_t pos = 0;
     uint8_t value = 0;
     for (const json& run : counts) {
+      if (!run.is_number_integer() || run.get<int64_t>() < 0) throw InputError(coco_file, field + ".counts", "run lengths must be non-negative integers");
       const size_t n = run.get<size_t>();
       if (pos + n > mask.size()) throw InputError(coco_file, field + ".counts", "runs cover more than the image");
       for (size_t k = pos; k < pos + n; ++k) mask[(k % size_t(height)) * size_t(width) + k / size_t(height)] = value;
@@ -131,6 +142,8 @@ std::string maskAsRle(const json& a, const fs::path& coco_file, int width, int h
     std::vector<std::vector<double>> polygons;
     for (const json& polygon : seg) {
       if (!polygon.is_array() || polygon.size() < 6 || polygon.size() % 2) throw InputError(coco_file, field, "a polygon needs at least 3 (x, y) pairs");
+      for (const json& c : polygon)
+        if (!c.is_number()) throw InputError(coco_file, field, "polygon coordinates must be numbers");
       polygons.push_back(polygon.get<std::vector<double>>());
     }
     mask = rasterizePolygons(polygons, width, height);
@@ -140,28 +153,23 @@ std::string maskAsRle(const json& a, const fs::path& coco_file, int width, int h
   return encodeCocoRle(mask, width, height);
 }
 
-InstanceLabel parseCseAnnotation(const json& a, const fs::path& coco_file, const TrainingSet& set, int width, int height) {
-  for (const char* key : {"dp_x", "dp_y", "dp_vertex", "ref_model", "bbox"})
-    if (!a.contains(key)) throw InputError(coco_file, annotationField(a, key), "missing (not a CSE annotation)");
+InstanceLabel instanceLabel(const json& a, const fs::path& coco_file, const TrainingSet& set, int width, int height) {
+  const CseAnnotation cse = parseCseAnnotation(a, coco_file, width, height, /*require_cse=*/true, [&](const std::string& mesh) -> int64_t {
+    const int k = set.objectIndex(mesh);
+    return k < 0 ? 0 : set.objects[size_t(k)]->vertices;
+  });
   InstanceLabel l;
-  const std::string mesh = a.at("ref_model").get<std::string>();
-  l.object = set.objectIndex(mesh);
-  if (l.object < 0) throw InputError(coco_file, annotationField(a, "ref_model"), "unknown mesh " + mesh + " (pass --bundle " + mesh + "=OBJ/)");
-  l.gt_id = a.value("gt_id", 0);
-  for (int k = 0; k < 4; ++k) l.bbox[k] = a.at("bbox").at(k).get<float>();
+  l.object = set.objectIndex(cse.ref_model);
+  l.gt_id = cse.gt_id;
+  l.ignore = cse.ignore;
+  for (int k = 0; k < 4; ++k) l.bbox[k] = float(cse.bbox[k]);
   l.rle = maskAsRle(a, coco_file, width, height);
-  const auto& dx = a.at("dp_x");
-  const auto& dy = a.at("dp_y");
-  const auto& dv = a.at("dp_vertex");
-  if (dx.size() != dy.size() || dx.size() != dv.size()) throw InputError(coco_file, annotationField(a, "dp_x"), "dp_x, dp_y and dp_vertex differ in length");
-  for (size_t k = 0; k < dx.size(); ++k) {
+  for (size_t k = 0; k < cse.dp_x.size(); ++k) {
     // x_img = x0 + dp_x * w / 256 in continuous coordinates; pixel centres are at +0.5.
     LabelPoint p;
-    p.x = l.bbox[0] + dx[k].get<float>() * l.bbox[2] / 256.f - 0.5f;
-    p.y = l.bbox[1] + dy[k].get<float>() * l.bbox[3] / 256.f - 0.5f;
-    p.vertex = dv[k].get<int32_t>();
-    if (p.vertex < 0 || p.vertex >= set.objects[size_t(l.object)]->vertices)
-      throw InputError(coco_file, annotationField(a, "dp_vertex"), "vertex id " + std::to_string(p.vertex) + " out of range for " + mesh);
+    p.x = l.bbox[0] + cse.dp_x[k] * l.bbox[2] / 256.f - 0.5f;
+    p.y = l.bbox[1] + cse.dp_y[k] * l.bbox[3] / 256.f - 0.5f;
+    p.vertex = cse.dp_vertex[k];
     l.keypoints.push_back(p);
   }
   return l;
@@ -174,37 +182,46 @@ InstanceLabel parseCseAnnotation(const json& a, const fs::path& coco_file, const
 void appendCocoFile(const fs::path& coco_file, const fs::path& image_root, bool canomap_scene, TrainingSet& set) {
   try {
     const json coco = readJsonFile(coco_file);
-    if (!coco.is_object() || !coco.contains("images") || !coco.contains("annotations"))
-      throw InputError(coco_file, "", "not a COCO file (needs images and annotations)");
-    std::map<int, size_t> by_id;
-    for (const json& im : coco.at("images")) {
+    if (!coco.is_object() || !coco.contains("images") || !coco.contains("annotations") || !coco.at("images").is_array() ||
+        !coco.at("annotations").is_array())
+      throw InputError(coco_file, "", "not a COCO file (needs the arrays images and annotations)");
+    std::map<int64_t, size_t> by_id;
+    for (const json& record : coco.at("images")) {
+      const CocoImage im = parseCocoImage(record, coco_file);
+      if (by_id.count(im.id)) throw InputError(coco_file, cocoField("images", record, "id"), "appears twice");
       ImageRecord r;
-      const int id = im.at("id").get<int>();
-      r.image = image_root / im.at("file_name").get<std::string>();
-      r.width = im.at("width").get<int>();
-      r.height = im.at("height").get<int>();
+      r.image = image_root / im.file_name;
+      r.width = im.width;
+      r.height = im.height;
+      r.coco_file = coco_file;
       if (canomap_scene) {
         char stem[16];
-        std::snprintf(stem, sizeof stem, "%06d", id);
+        std::snprintf(stem, sizeof stem, "%06d", int(im.id));
         if (fs::exists(image_root / "canomap" / "vertex" / (std::string(stem) + ".exr"))) {
           r.vertex_map = image_root / "canomap" / "vertex" / (std::string(stem) + ".exr");
           r.instance_map = image_root / "canomap" / "instance" / (std::string(stem) + ".png");
         }
-      } else if (!fs::exists(r.image)) {
-        throw InputError(coco_file, "images[id " + std::to_string(id) + "].file_name", "no such file " + r.image.string());
       }
-      by_id[id] = set.images.size();
+      if (!fs::exists(r.image)) throw InputError(coco_file, cocoField("images", record, "file_name"), "no such file " + r.image.string());
+      // The header's size now, before a run folder exists (a loader thread would find it mid-run).
+      const auto [w, h] = imageSize(r.image);
+      if (w != r.width || h != r.height)
+        throw InputError(coco_file, cocoField("images", record, "width"), std::to_string(r.width) + "x" + std::to_string(r.height) + " but " +
+                                                                             r.image.string() + " is " + std::to_string(w) + "x" + std::to_string(h));
+      by_id[im.id] = set.images.size();
       set.images.push_back(std::move(r));
     }
     for (const json& a : coco.at("annotations")) {
-      if (a.value("ignore", false)) continue;
-      if (!canomap_scene && (a.value("iscrowd", 0) || !a.contains("dp_vertex"))) continue;  // crowd, or plain COCO
-      auto it = by_id.find(a.at("image_id").get<int>());
-      if (it == by_id.end()) throw InputError(coco_file, annotationField(a, "image_id"), "no such image");
+      if (!a.is_object() || !a.contains("image_id") || !a.at("image_id").is_number_integer())
+        throw InputError(coco_file, cocoField("annotations", a, "image_id"), "missing or not an integer");
+      auto it = by_id.find(a.at("image_id").get<int64_t>());
+      if (it == by_id.end()) throw InputError(coco_file, cocoField("annotations", a, "image_id"), "no such image");
+      // Plain COCO records in foreign files (no CSE fields) and crowd regions carry no labels.
+      if (!canomap_scene && (!a.contains("dp_vertex") || (a.contains("iscrowd") && a.at("iscrowd") == 1))) continue;
       ImageRecord& image = set.images[it->second];
-      image.instances.push_back(parseCseAnnotation(a, coco_file, set, image.width, image.height));
+      image.instances.push_back(instanceLabel(a, coco_file, set, image.width, image.height));
     }
-  } catch (const nlohmann::json::exception& e) {  // a field of the wrong type or missing
+  } catch (const nlohmann::json::exception& e) {  // none expected: every field is read through the checks above
     throw InputError(coco_file, "", e.what());
   }
 }
@@ -215,28 +232,30 @@ TrainingSet loadTrainingSet(const std::vector<fs::path>& datasets, std::vector<s
   TrainingSet set;
   set.objects = std::move(objects);
   for (const auto& [name, bundle] : coco.bundles) {
-    if (!name.empty() && set.objectIndex(name) >= 0) continue;
+    if (set.objectIndex(name) >= 0) continue;
     auto object = loadObjectData(bundle);
-    if (!name.empty()) object->name = name;
-    if (set.objectIndex(object->name) < 0) set.objects.push_back(std::move(object));
+    object->name = name;
+    set.objects.push_back(std::move(object));
   }
   for (const fs::path& data : datasets) {
     if (data.extension() == ".json") {
       appendCocoFile(data, coco.image_root.empty() ? data.parent_path() : coco.image_root, false, set);
       continue;
     }
+    for (const DatasetObjectRecord& r : readDatasetObjects(data, coco.bundles))
+      if (set.objectIndex(r.name) < 0) set.objects.push_back(loadObjectData(r.bundle));
     const fs::path objects_file = data / "canomap" / "objects.json";
     JsonFields top(readJsonFile(objects_file), objects_file);
-    for (JsonFields o : top.objects("objects")) {
-      const std::string name = o.string("name");
-      if (set.objectIndex(name) < 0) set.objects.push_back(loadObjectData(o.string("bundle")));
-    }
-    const std::string split = top.object("settings").string("split", "train_pbr");
-    const fs::path split_dir = data / split;
+    // The dataset's split, and its deformed split when it has one (generate --deformed-split).
+    JsonFields settings = top.object("settings");
+    const fs::path split_dir = data / settings.string("split", "train_pbr");
     if (!fs::is_directory(split_dir)) throw InputError(split_dir, "", "no such split folder");
     std::vector<fs::path> scenes;
     for (const auto& e : fs::directory_iterator(split_dir))
       if (e.is_directory()) scenes.push_back(e.path());
+    if (settings.has("deformed_split") && settings.raw("deformed_split").is_string() && fs::is_directory(data / settings.string("deformed_split")))
+      for (const auto& e : fs::directory_iterator(data / settings.string("deformed_split")))
+        if (e.is_directory()) scenes.push_back(e.path());
     std::sort(scenes.begin(), scenes.end());
     for (const fs::path& scene : scenes) appendCocoFile(scene / "scene_gt_coco.json", scene, true, set);
   }
@@ -249,12 +268,16 @@ Sample makeSample(const ImageRecord& r, const TrainingSet& set, const AugmentOpt
   cv::Mat bgr = cv::imread(r.image.string(), cv::IMREAD_COLOR);
   if (bgr.empty()) throw InputError(r.image, "", "cannot decode the image");
   // Instance labels per pixel: the dense instance map, or the RLE masks.
-  cv::Mat labels(bgr.rows, bgr.cols, CV_8U, cv::Scalar(0));
+  if (bgr.cols != r.width || bgr.rows != r.height)
+    throw InputError(r.coco_file, "images[" + r.image.filename().string() + "]", "says " + std::to_string(r.width) + "x" + std::to_string(r.height) +
+                                                                                   ", the image is " + std::to_string(bgr.cols) + "x" + std::to_string(bgr.rows));
+  if (r.instances.size() > 65535) throw InputError(r.coco_file, "annotations", "more than 65535 instances in " + r.image.string());
+  cv::Mat labels(bgr.rows, bgr.cols, CV_16U, cv::Scalar(0));
   for (size_t i = 0; i < r.instances.size(); ++i) {
     const auto m = decodeCocoRle(r.instances[i].rle, bgr.cols, bgr.rows);
     for (int y = 0; y < bgr.rows; ++y)
       for (int x = 0; x < bgr.cols; ++x)
-        if (m[size_t(y) * bgr.cols + x]) labels.at<uint8_t>(y, x) = uint8_t(i + 1);
+        if (m[size_t(y) * bgr.cols + x]) labels.at<uint16_t>(y, x) = uint16_t(i + 1);
   }
   // Flip only when every object in the image has a symmetry map good enough to relabel through.
   bool can_flip = o.augment;
@@ -328,11 +351,12 @@ Sample makeSample(const ImageRecord& r, const TrainingSet& set, const AugmentOpt
   out.size_weight.assign(size_t(w4) * h4, 0.f);
   for (int y = 0; y < h4; ++y)
     for (int x = 0; x < w4; ++x) {
-      const uint8_t l = warped_labels.at<uint8_t>(y * kStride + kStride / 2, x * kStride + kStride / 2);
-      if (l) out.segmentation[size_t(y) * w4 + x] = r.instances[l - 1].object + 1;
+      const uint16_t l = warped_labels.at<uint16_t>(y * kStride + kStride / 2, x * kStride + kStride / 2);
+      if (l) out.segmentation[size_t(y) * w4 + x] = r.instances[l - 1].ignore ? kIgnoreLabel : r.instances[l - 1].object + 1;
     }
   for (size_t i = 0; i < r.instances.size(); ++i) {
     const InstanceLabel& inst = r.instances[i];
+    if (inst.ignore) continue;
     auto [ax, ay] = map(inst.bbox[0], inst.bbox[1]);
     auto [bx, by] = map(inst.bbox[0] + inst.bbox[2], inst.bbox[1] + inst.bbox[3]);
     const double x0 = std::max(0.0, double(std::min(ax, bx))), x1 = std::min(double(W), double(std::max(ax, bx)));
@@ -362,11 +386,13 @@ Sample makeSample(const ImageRecord& r, const TrainingSet& set, const AugmentOpt
     out.point_object.push_back(object);
   };
   for (const auto& inst : r.instances)
-    for (const auto& p : inst.keypoints) add_point(p.x, p.y, p.vertex, inst.object);
+    if (!inst.ignore)
+      for (const auto& p : inst.keypoints) add_point(p.x, p.y, p.vertex, inst.object);
   if (o.dense_points > 0 && !r.vertex_map.empty()) {
     const Plane<uint32_t> vertex = readExrUint(r.vertex_map);
     const Plane<uint8_t> instance = readPngGray(r.instance_map);
     for (const auto& inst : r.instances) {
+      if (inst.ignore) continue;
       std::vector<std::pair<int, int>> pixels;
       for (int y = 0; y < instance.height; ++y)
         for (int x = 0; x < instance.width; ++x)

@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "canomap/core/bundle.hpp"
+#include "canomap/core/dataset_objects.hpp"
 #include "canomap/core/mesh.hpp"
 #include "canomap/core/npy.hpp"
 
@@ -50,11 +51,13 @@ struct InstanceLabel {
   int gt_id = 0;
   float bbox[4] = {0, 0, 0, 0};  // COCO [x, y, w, h]
   std::string rle;               // COCO compressed RLE of the visible mask
+  bool ignore = false;           // COCO's ignore: its pixels are left out of the segmentation loss, no centre or keypoints
   std::vector<LabelPoint> keypoints;
 };
 
 struct ImageRecord {
   std::filesystem::path image;
+  std::filesystem::path coco_file;  // the file that lists it (for errors)
   int width = 0, height = 0;
   std::vector<InstanceLabel> instances;
   std::filesystem::path vertex_map, instance_map;  // canomap dense maps (empty when absent)
@@ -70,7 +73,7 @@ struct TrainingSet {
 // names of these bundles (the bundle's own name when the key is empty), and their file_names are
 // read under image_root (default: the JSON file's folder).
 struct CocoInput {
-  std::vector<std::pair<std::string, std::filesystem::path>> bundles;
+  BundleLocations bundles;  // also where a dataset's moved bundles are (checked by checksum)
   std::filesystem::path image_root;
 };
 
@@ -95,7 +98,10 @@ struct AugmentOptions {
   int dense_points = 128;
 };
 
-constexpr int kStride = 4;  // output maps are at 1/4 of the input resolution
+constexpr int kStride = 4;
+// Segmentation target of the pixels of instances marked `ignore` (libtorch's cross-entropy
+// default ignore_index): they count neither as object nor as background.
+constexpr int64_t kIgnoreLabel = -100;  // output maps are at 1/4 of the input resolution
 // Network input = (RGB in [0, 1] - mean) / std, per channel (ImageNet's statistics).
 constexpr float kImageMean[3] = {0.485f, 0.456f, 0.406f}, kImageStd[3] = {0.229f, 0.224f, 0.225f};
 

@@ -19,6 +19,7 @@
 #include "canomap/core/error.hpp"
 #include "canomap/core/files.hpp"
 #include "canomap/core/json_fields.hpp"
+#include "canomap/core/npy.hpp"
 #include "canomap/core/progress.hpp"
 #include "canomap/core/threads.hpp"
 #include "canomap/trainer/model_file.hpp"
@@ -219,7 +220,8 @@ std::vector<int64_t> lossVertices(int64_t N, int count, uint64_t seed, int64_t s
 Losses computeLosses(CseNet& net, const Batch& b, const TrainingSet& set, const std::vector<torch::Tensor>& phi, const TrainOptions& o) {
   const auto out = net->split(net->forward(b.images));
   Losses l;
-  l.segmentation = torch::nn::functional::cross_entropy(out.segmentation, b.segmentation);
+  l.segmentation = torch::nn::functional::cross_entropy(out.segmentation, b.segmentation,
+                                                        torch::nn::functional::CrossEntropyFuncOptions().ignore_index(kIgnoreLabel));
   l.centre = centreFocalLoss(out.centre, b.centre);
   const auto w = b.size_weight.unsqueeze(1);
   l.size = (torch::abs(out.size - b.size) * w).sum() / w.sum().clamp_min(1.0);
@@ -254,6 +256,7 @@ struct ValidationResult {
   // the errors are mostly left-right confusions.
   double median_mirror = -1;
   int64_t points = 0;
+  std::vector<int32_t> correspondences;  // per scored point: object, true vertex, predicted vertex
 };
 
 // Canonical positions scaled to the object's box, as RGB: the colours of val_canonical_map.png.
@@ -306,6 +309,7 @@ ValidationResult validate(CseNet& net, const TrainingSet& set, const std::vector
   std::vector<torch::Tensor> E;
   for (size_t obj = 0; obj < set.objects.size(); ++obj) E.push_back(net->vertexEmbeddings(int(obj), phi[obj]));
   double inter = 0, uni = 0;
+  ValidationResult r;
   std::vector<std::vector<float>> colours;  // vertex colours, made for the first overlay row
   std::vector<double> errors;  // geodesic error / diameter
   std::vector<double> mirror_errors;
@@ -316,7 +320,8 @@ ValidationResult validate(CseNet& net, const TrainingSet& set, const std::vector
     const Batch b = toDevice(collate(samples, o.input_width, o.input_height, int(set.objects.size())), device);
     const auto out = net->split(net->forward(b.images));
     const auto pred_class = out.segmentation.argmax(1);
-    const auto pred_fg = pred_class.ne(0), gt_fg = b.segmentation.ne(0);
+    const auto scored = b.segmentation.ne(kIgnoreLabel);  // pixels of instances marked ignore are not scored
+    const auto pred_fg = pred_class.ne(0) & scored, gt_fg = b.segmentation.gt(0);
     inter += (pred_fg & gt_fg).sum().item<double>();
     uni += (pred_fg | gt_fg).sum().item<double>();
     for (size_t k = 0; rows && start + k < overlays && k < samples.size(); ++k) {
@@ -338,13 +343,13 @@ ValidationResult validate(CseNet& net, const TrainingSet& set, const std::vector
         const auto p = int32_t(pred[i].item<int64_t>()), v = int32_t(gt[i].item<int64_t>());
         const double g = object.geodesic(p, v);
         errors.push_back(g / d);
+        r.correspondences.insert(r.correspondences.end(), {int32_t(obj), v, p});
         if (!object.flip_map.empty()) mirror_errors.push_back(std::min(g, double(object.geodesic(p, object.flip_map[size_t(v)]))) / d);
         gps += std::exp(-g * g / (2 * kappa * kappa));
       }
     }
   }
   net->train();
-  ValidationResult r;
   r.mask_iou = uni > 0 ? inter / uni : 0;
   r.points = int64_t(errors.size());
   if (!errors.empty()) {
@@ -477,10 +482,7 @@ TrainReport trainModel(const TrainOptions& o) {
 
   CocoInput coco;
   coco.image_root = o.coco_image_root;
-  for (const std::string& b : o.coco_bundles) {
-    const size_t eq = b.find('=');
-    coco.bundles.emplace_back(eq == std::string::npos ? "" : b.substr(0, eq), eq == std::string::npos ? b : b.substr(eq + 1));
-  }
+  coco.bundles = parseBundleLocations(o.coco_bundles);
   TrainingSet set = loadTrainingSet(o.datasets, {}, coco);
   for (const auto& obj : set.objects) {
     if (o.quiet || obj->flip_map.empty() || obj->flip_residual <= o.flip_max_residual || o.flip_probability == 0) continue;
@@ -594,6 +596,8 @@ TrainReport trainModel(const TrainOptions& o) {
     const ValidationResult v = validate(net, *val, val_images, val_phi, o, device, &overlay_rows);
     if (replicas > 1) at::set_num_threads(1);
     plotCanonicalMaps(o.run_dir / "val_canonical_map.png", overlay_rows);
+    // The last validation's point pairs, so that the metrics can be recomputed from geodesics.npy.
+    writeNpy(o.run_dir / "val_correspondences.npy", DType::Int32, {int64_t(v.correspondences.size() / 3), 3}, v.correspondences.data());
     metrics << at_step << emptyFields(kTrainingColumns) << v.mask_iou << "," << v.median << "," << v.mean << "," << v.under5 << "," << v.under10 << "," << v.gps << ",";
     if (v.median_mirror >= 0) metrics << v.median_mirror;
     metrics << "\n";

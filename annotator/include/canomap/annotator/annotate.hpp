@@ -17,6 +17,7 @@
 #include <vector>
 
 #include "canomap/annotator/raycast.hpp"
+#include "canomap/core/dataset_objects.hpp"
 #include "canomap/core/frame_spec.hpp"
 #include "canomap/core/mesh.hpp"
 
@@ -43,9 +44,9 @@ struct DatasetModels {
 };
 
 DatasetObject loadDatasetObject(const std::filesystem::path& bundle, int obj_id);
-// Reads DATA/canomap/objects.json and what it names; InputError naming the file on a mismatch
-// (e.g. a bundle whose vertex count differs from the one the dataset was made with).
-DatasetModels loadDatasetModels(const std::filesystem::path& data_dir);
+// Reads DATA/canomap/objects.json and the bundles it names, found as readDatasetObjects finds
+// them (`locations`: moved bundles); InputError naming the file on a mismatch.
+DatasetModels loadDatasetModels(const std::filesystem::path& data_dir, const BundleLocations& locations = {});
 // Writes DATA/canomap/objects.json, DATA/camera.json, DATA/models/obj_XXXXXX.ply (mm) and
 // DATA/models/models_info.json (mm) for these objects.
 void writeDatasetModels(const std::filesystem::path& data_dir, const DatasetModels& models, const CameraIntrinsics& camera,
@@ -97,9 +98,10 @@ struct DatasetReport {
 };
 // Re-annotates every frame with a spec under DATA/SPLIT/*/ (a bad frame is reported, the others
 // still annotated), then assembles each scene.
-DatasetReport annotateDataset(const std::filesystem::path& data_dir, const std::string& split, const AnnotateOptions& options, bool quiet);
+DatasetReport annotateDataset(const std::filesystem::path& data_dir, const std::string& split, const AnnotateOptions& options, bool quiet,
+                              const BundleLocations& locations = {});
 // Validates a dataset: files present and parseable, ids consistent, masks and boxes agree, vertex
 // ids in range, COCO fields (RLE, dp_x/dp_y in [0, 256)).
-DatasetReport checkDataset(const std::filesystem::path& data_dir, const std::string& split, bool quiet);
+DatasetReport checkDataset(const std::filesystem::path& data_dir, const std::string& split, bool quiet, const BundleLocations& locations = {});
 
 }  // namespace canomap

@@ -75,6 +75,10 @@ struct FrameSpec {
   // Render settings (copied from the scene so a spec renders alone).
   int samples = 16, max_bounces = 4;
   double filter_width = 1.5;
+  double clamp_direct = 2.0;    // Cycles' sample clamp on direct light (0: none)
+  double clamp_indirect = 1.0;  // Cycles' sample clamp on indirect light (0: none): no fireflies
+  double filter_glossy = 1.0;   // Cycles' filter glossy (blurs sharp caustic paths)
+  bool caustics = false;        // reflective and refractive caustics (the main source of fireflies)
 
   int targetCount() const;
 };

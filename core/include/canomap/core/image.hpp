@@ -5,6 +5,7 @@
 #include <cstdint>
 #include <filesystem>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace canomap {
@@ -15,11 +16,13 @@ struct RgbImage {
   RgbImage() = default;
   RgbImage(int w, int h, uint8_t fill = 255) : width(w), height(h), pixels(size_t(w) * h * 3, fill) {}
   uint8_t* at(int x, int y) { return pixels.data() + (size_t(y) * width + x) * 3; }
+  const uint8_t* at(int x, int y) const { return pixels.data() + (size_t(y) * width + x) * 3; }
 };
 
 void writePng(const std::filesystem::path& path, const RgbImage& image);  // atomic
 std::string encodePng(const RgbImage& image);                             // the PNG file's bytes
-RgbImage readPng(const std::filesystem::path& path);                      // InputError if unreadable
+std::string encodeJpeg(const RgbImage& image, int quality);               // baseline JPEG, quality 1..100
+RgbImage readPng(const std::filesystem::path& path);                      // PNG or JPEG; InputError if unreadable
 
 // A single-channel image of any pixel type, row-major.
 template <typename T>
@@ -42,5 +45,7 @@ void writeExr(const std::filesystem::path& path, const Plane<uint32_t>& image);
 // Channel `channel` of any image OpenImageIO reads, as float (EXR depth, PNG, ...).
 Plane<float> readImageChannel(const std::filesystem::path& path, int channel = 0);
 Plane<uint32_t> readExrUint(const std::filesystem::path& path);
+// Width and height from the file's header alone (any format OpenImageIO reads); InputError if unreadable.
+std::pair<int, int> imageSize(const std::filesystem::path& path);
 
 }  // namespace canomap

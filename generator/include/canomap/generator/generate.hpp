@@ -22,6 +22,8 @@ struct GenerateOptions {
   std::optional<std::pair<int, int>> resolution;  // overrides the scene's
   std::optional<int> samples;                     // overrides the scene's
   std::optional<std::string> split;               // overrides the scene's (default train_pbr)
+  std::optional<std::string> image_format;        // overrides the scene's: auto (jpg for *_pbr splits), png or jpg
+  std::optional<std::string> deformed_split;      // frames with a deformed target go to this split instead
   int shard_index = 0, shard_count = 1;        // render frames f with f % count == index
   bool resume = false;                         // skip finished frames of an existing dataset
   std::filesystem::path blender = "blender";
@@ -51,8 +53,13 @@ struct GenerateReport {
 GenerateReport generateDataset(const GenerateOptions& options);
 
 // Joins datasets generated as shards (same objects, scene and seed) into `output`, then
-// rebuilds every scene's JSON files. Refuses shards made with different settings.
-void mergeDatasets(const std::vector<std::filesystem::path>& shards, const std::filesystem::path& output, bool quiet);
+// rebuilds every scene's JSON files and writes objects.json for the output's place. Refuses
+// shards made with different settings or objects (compared by content, not by path: shards made
+// on machines that mount the bundles elsewhere merge). Interrupted, it is resumed by running it
+// again: files are compared by their bytes, copied under temporary names, completion markers last.
+// `locations`: moved bundles (--bundle NAME=DIR).
+void mergeDatasets(const std::vector<std::filesystem::path>& shards, const std::filesystem::path& output, const BundleLocations& locations,
+                   bool quiet);
 
 // Parses "I/N", "auto" (SLURM_ARRAY_TASK_ID / SLURM_ARRAY_TASK_COUNT) or "auto/N" (index from
 // SLURM_ARRAY_TASK_ID or JOB_COMPLETION_INDEX, as a Kubernetes Indexed Job sets it).

@@ -14,6 +14,15 @@ namespace canomap {
 
 using Interval = std::pair<double, double>;  // [min, max], drawn uniformly
 
+// The colour camera's imperfections, drawn per frame (generator/src/sensor_rgb.cpp applies them).
+struct SensorRgbModel {
+  bool enabled = true;
+  Interval shot_noise{0.0002, 0.002};  // variance per unit of linear signal
+  Interval read_noise{0.001, 0.006};   // sigma of the signal-independent noise, linear units
+  Interval blur_px{0.0, 0.8};          // sigma of a Gaussian blur in pixels (below 0.3: none)
+  double white_balance = 0.05;         // sigma of the log R/G and B/G gain errors
+};
+
 struct SceneConfig {
   std::string name = "tabletop";
   std::string split = "train_pbr";
@@ -32,7 +41,15 @@ struct SceneConfig {
   int samples = 16;
   int max_bounces = 4;
   double filter_width = 1.5;  // pixels (Blackman-Harris); 1.5 is Cycles' default
-  std::string image_format = "png";  // png or jpg
+  // Fireflies (white speckles no camera produces) at 16 samples without a denoiser come from
+  // rare bright indirect paths: clamp them, blur glossy ones, no caustics (docs/generate.md).
+  double clamp_direct = 2.0;    // 0: no clamp (Blender's default)
+  double clamp_indirect = 1.0;  // 0: no clamp (Blender's default is 10)
+  double filter_glossy = 1.0;
+  bool caustics = false;
+  // RGB files: auto = jpg for *_pbr splits (as BOP's readers and BlenderProc expect), else png.
+  std::string image_format = "auto";  // auto, png or jpg
+  int jpeg_quality = 95;
 
   // Table: a rectangle at z = 0 with a procedural material drawn from `table_patterns`.
   double table_width = 1.2, table_depth = 0.8;
@@ -66,6 +83,8 @@ struct SceneConfig {
 
   // A Kinect-Azure-like noisy depth image next to the exact one.
   bool sensor_depth = true;
+  // What a real colour camera adds to the rendered RGB (white balance, blur, shot + read noise).
+  SensorRgbModel sensor_rgb;
 };
 
 // Loads a scene by name (a file in `scenes_dir`, e.g. "tabletop") or by path. Unknown keys and

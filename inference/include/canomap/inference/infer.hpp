@@ -8,6 +8,8 @@
 #include <string>
 #include <vector>
 
+#include "canomap/core/dataset_objects.hpp"
+
 namespace canomap {
 
 // How a frame's matches become poses.
@@ -60,6 +62,7 @@ InferReport runInfer(const InferOptions& options);
 struct EvalOptions {
   std::filesystem::path model, onnx, data;  // data: a dataset folder made by canomap generate
   std::string split;                        // default: the dataset's
+  BundleLocations bundles;                  // bundles that moved since the dataset was made (--bundle)
   std::filesystem::path parts;
   std::filesystem::path output;             // report folder: report.md, frames.csv, PNG plots
   std::string depth_source = "depth";

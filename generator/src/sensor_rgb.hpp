@@ -1,0 +1,16 @@
+// What a real colour camera adds to a rendered image, applied after Cycles: a white-balance
+// error, slight optical blur, and shot + read noise on the linear signal. Seeded per frame, so a
+// frame is reproduced alone. JPEG compression is the file format's (SceneConfig::image_format).
+#pragma once
+
+#include <cstdint>
+
+#include "canomap/core/image.hpp"
+#include "canomap/generator/scene_config.hpp"
+
+namespace canomap::generator {
+
+// The sensor-like image of a rendered one (sRGB in and out).
+RgbImage sensorRgb(const RgbImage& rendered, uint64_t seed, const SensorRgbModel& model = {});
+
+}  // namespace canomap::generator
