@@ -68,6 +68,9 @@ gtest_discover_tests(generator_blender_tests PROPERTIES LABELS blender FIXTURES_
 set(BOP_TOOLKIT ${PROJECT_SOURCE_DIR}/../shared/third_party/bop_toolkit)
 add_test(NAME cli.generate COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/generate.sh $<TARGET_FILE:canomap> ${SYSTEM_PYTHON} ${BOP_TOOLKIT} ${CMAKE_BINARY_DIR}/test-scratch/generate)
 set_tests_properties(cli.generate PROPERTIES LABELS "cli;blender" TIMEOUT 900)
+# Corrupted datasets and COCO files (also under the sanitizers): a tiny generated dataset.
+add_test(NAME cli.corrupt_inputs COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/corrupt_inputs.sh $<TARGET_FILE:canomap> ${SYSTEM_PYTHON} ${CMAKE_BINARY_DIR}/test-scratch/corrupt_inputs)
+set_tests_properties(cli.corrupt_inputs PROPERTIES LABELS "cli;blender;sanitize" TIMEOUT 600)
 canomap_unit_test(generator_unit_tests generator/sensor_depth_test.cpp generator/sensor_rgb_test.cpp generator/placement_test.cpp)
 target_link_libraries(generator_unit_tests PRIVATE canomap_generator)
 target_include_directories(generator_unit_tests PRIVATE ${PROJECT_SOURCE_DIR}/generator/src)

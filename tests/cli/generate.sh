@@ -196,30 +196,6 @@ grep -q "annotated 6 frames: 2 with problems" ann.out || fail "other frames not 
 cp -r duck duck_changed && "$CANOMAP" prepare /usr/share/assimp/models/Collada/duck.dae -o duck_changed --diameter 0.12 --vertices 500 -f -q > /dev/null
 sed -i '/"bundle/ s|duck"|duck_changed"|' broken/canomap/objects.json
 expect_error 1 "objects.json: objects\[0\].object_json_sha256: .*duck_changed is another bundle of duck" "$CANOMAP" annotate broken -q
-# annotate --check on corrupted files: a mask smaller than its image (was read out of bounds), a
-# short scene_gt_info record and a non-numeric image key (were crashes): each one error naming
-# the file, exit status 1, and the other frames still checked.
-cp -r one corrupt
-S=corrupt/train_pbr/000000
-"$PYTHON" - "$S" <<'PY'
-import json, sys
-import numpy as np, cv2
-s = sys.argv[1]
-m = cv2.imread(f"{s}/mask_visib/000000_000000.png", cv2.IMREAD_UNCHANGED)
-cv2.imwrite(f"{s}/mask_visib/000000_000000.png", m[: m.shape[0] // 2, : m.shape[1] // 2])
-info = json.load(open(f"{s}/scene_gt_info.json"))
-info["1"] = [{"visib_fract": 0.5}]
-json.dump(info, open(f"{s}/scene_gt_info.json", "w"))
-gt = json.load(open(f"{s}/scene_gt.json"))
-gt["x7"] = gt["2"]
-json.dump(gt, open(f"{s}/scene_gt.json", "w"))
-PY
-set +e; "$CANOMAP" annotate corrupt --check > check.out 2> check.err; rc=$?; set -e
-[ $rc -eq 1 ] || fail "annotate --check of corrupted files exited $rc: $(tail -3 check.err)"
-grep -q "mask_visib/000000_000000.png: size differs" check.err || fail "the small mask was not named: $(cat check.err)"
-grep -q "scene_gt_info.json: entry for image 1" check.err || fail "the short scene_gt_info entry was not named: $(cat check.err)"
-grep -q "scene_gt.json: image key 'x7'" check.err || fail "the non-numeric key was not named: $(cat check.err)"
-grep -q "checked 7 frames: 3 with problems" check.out || fail "not every frame was checked: $(cat check.out)"
 echo "bad inputs: all rejected with one clear line"
 [ -z "$(ls -A "$TMPDIR")" ] || fail "temporary files left behind: $(ls -A "$TMPDIR" | head -5)"
 echo "generate.sh: OK"

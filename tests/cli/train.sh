@@ -202,29 +202,7 @@ expect_error 1 "holds a training run" "${TRAIN[@]}" -o full
 expect_error 1 "other settings" "$CANOMAP" train data -o full --steps 31 --batch 4 --input 160x120 --seed 5 --resume -q
 expect_error 2 "input" "$CANOMAP" train data -o bad3 --input big -q
 expect_error 1 "ref_model.*unknown mesh duck.*--bundle" "$CANOMAP" train coco.json --image-root "$scene" -o bad4 --steps 1 -q
-"$PYTHON" -c "import json; c = json.load(open('coco.json')); del c['annotations'][1]['dp_vertex'][3]; json.dump(c, open('coco_bad.json', 'w'))"
-expect_error 1 "coco_bad.json: annotations\[id [0-9]*\].dp_x: dp_x, dp_y and dp_vertex differ" "$CANOMAP" train coco_bad.json --bundle duck --image-root "$scene" -o bad5 --steps 1 -q
 expect_error 1 "file_name.*no such file" "$CANOMAP" train coco.json --bundle duck -o bad6 --steps 1 -q
-"$PYTHON" -c "import json; c = json.load(open('coco.json')); c['annotations'][0]['bbox'] = 'wide'; json.dump(c, open('coco_type.json', 'w'))"
-expect_error 1 "coco_type.json: annotations\[id [0-9]*\].bbox: expected an array" "$CANOMAP" train coco_type.json --bundle duck --image-root "$scene" -o bad7 --steps 1 -q
-# Found before the run folder is made (they used to surface in a loader thread, or without the
-# file): an image size that disagrees with the file, a broken RLE, and dp_x out of [0, 256) (the
-# rule annotate --check applies: core/coco_cse.cpp).
-"$PYTHON" -c "import json; c = json.load(open('coco.json')); c['images'][0]['width'] = 200; json.dump(c, open('coco_size.json', 'w'))"
-expect_error 1 "coco_size.json: images\[id 0\].width: 200x120 but .*000000.jpg is 160x120" "$CANOMAP" train coco_size.json --bundle duck --image-root "$scene" -o bad8 --steps 1 -q
-"$PYTHON" - "$scene/scene_gt_coco.json" <<'PY'
-import json, sys
-c = json.load(open(sys.argv[1]))
-c["annotations"][0]["segmentation"]["counts"] = c["annotations"][0]["segmentation"]["counts"][:3]
-json.dump(c, open("coco_rle.json", "w"))
-c = json.load(open(sys.argv[1]))
-c["annotations"][0]["dp_x"][0] = 300.0
-json.dump(c, open("coco_dpx.json", "w"))
-PY
-expect_error 1 "coco_rle.json: annotations\[id [0-9]*\].segmentation.counts: RLE covers" "$CANOMAP" train coco_rle.json --bundle duck --image-root "$scene" -o bad9 --steps 1 -q
-expect_error 1 "coco_dpx.json: annotations\[id [0-9]*\].dp_x: entry 0 = 300.0 is outside \[0, 256)" "$CANOMAP" train coco_dpx.json --bundle duck --image-root "$scene" -o bad10 --steps 1 -q
-cp -r data data_dpx && cp coco_dpx.json data_dpx/train_pbr/000000/scene_gt_coco.json
-set +e; "$CANOMAP" annotate data_dpx --check -q > /dev/null 2> check_dpx.err; set -e
-grep -q "dp_x: entry 0 = 300.0 is outside \[0, 256)" check_dpx.err || fail "annotate --check applies other dp_x rules than train: $(cat check_dpx.err)"
-for d in bad1 bad2 bad3 bad4 bad5 bad6 bad7 bad8 bad9 bad10; do [ ! -e $d ] || fail "$d/ left behind"; done
+# Corrupted COCO inputs and datasets: tests/cli/corrupt_inputs.sh (also under ASan).
+for d in bad1 bad2 bad3 bad4 bad6; do [ ! -e $d ] || fail "$d/ left behind"; done
 echo "train.sh: OK"
