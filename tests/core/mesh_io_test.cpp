@@ -80,7 +80,9 @@ void expectInputError(const fs::path& file, const std::string& needle = "") {
   } catch (const InputError& e) {
     const std::string what = e.what();
     EXPECT_NE(what.find(file.string()), std::string::npos) << what;
-    if (!needle.empty()) EXPECT_NE(what.find(needle), std::string::npos) << what;
+    if (!needle.empty()) {
+      EXPECT_NE(what.find(needle), std::string::npos) << what;
+    }
     EXPECT_EQ(what.find('\n'), std::string::npos) << "not one line: " << what;
   }
 }
