@@ -114,11 +114,11 @@ set_tests_properties(browser.parts_ui PROPERTIES LABELS browser TIMEOUT 300)
 
 # Robot (issue 15): Eq. 1-2, strategies, fit check, table plane, and the MuJoCo check on boxes.
 canomap_unit_test(robot_unit_tests robot/robot_test.cpp)
+target_link_libraries(robot_unit_tests PRIVATE canomap_robot)
+add_test(NAME cli.grasp COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/robot/grasp_cli.sh $<TARGET_FILE:canomap> ${SYSTEM_PYTHON} ${CMAKE_BINARY_DIR}/test-scratch/grasp_cli)
+set_tests_properties(cli.grasp PROPERTIES LABELS "cli;sanitize" TIMEOUT 300)
 
 # The sanitizer build runs only the unit and "sanitize" tests: it need not compile the others.
 if(CANOMAP_SANITIZE)
   set_target_properties(prepare_accuracy_tests prepare_corpus_tests generator_blender_tests PROPERTIES EXCLUDE_FROM_ALL ON)
 endif()
-target_link_libraries(robot_unit_tests PRIVATE canomap_robot)
-add_test(NAME cli.grasp COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/robot/grasp_cli.sh $<TARGET_FILE:canomap> ${SYSTEM_PYTHON} ${CMAKE_BINARY_DIR}/test-scratch/grasp_cli)
-set_tests_properties(cli.grasp PROPERTIES LABELS "cli;sanitize" TIMEOUT 300)

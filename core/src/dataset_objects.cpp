@@ -86,6 +86,15 @@ std::vector<DatasetObjectRecord> readDatasetObjects(const fs::path& data_dir, co
   return records;
 }
 
+std::vector<std::string> datasetSplits(const fs::path& data_dir) {
+  const fs::path file = data_dir / "canomap" / "objects.json";
+  if (!fs::exists(file)) throw InputError(file, "", "missing: not a dataset made by canomap generate");
+  JsonFields settings = JsonFields(readJsonFile(file), file).object("settings");
+  std::vector<std::string> splits{settings.string("split", "train_pbr")};
+  if (settings.has("deformed_split")) splits.push_back(settings.string("deformed_split"));
+  return splits;
+}
+
 json objectIdentities(const json& objects) {
   json out = json::array();
   if (!objects.is_array()) return out;

@@ -3,6 +3,7 @@
 #include <stb_image.h>
 #include <stb_image_write.h>
 
+#include <cmath>
 #include <string>
 
 #include "canomap/core/error.hpp"
@@ -10,18 +11,22 @@
 
 namespace canomap {
 
+// stb's write callback: the encoded bytes go into the std::string passed as its context.
+static void appendToString(void* context, void* data, int size) { static_cast<std::string*>(context)->append(static_cast<char*>(data), size); }
+
+double srgbToLinear(double c) { return c <= 0.04045 ? c / 12.92 : std::pow((c + 0.055) / 1.055, 2.4); }
+double linearToSrgb(double v) { return v <= 0.0031308 ? 12.92 * v : 1.055 * std::pow(v, 1 / 2.4) - 0.055; }
+
 std::string encodePng(const RgbImage& image) {
   std::string bytes;
-  auto append = [](void* context, void* data, int size) { static_cast<std::string*>(context)->append(static_cast<char*>(data), size); };
-  if (!stbi_write_png_to_func(append, &bytes, image.width, image.height, 3, image.pixels.data(), image.width * 3))
+  if (!stbi_write_png_to_func(appendToString, &bytes, image.width, image.height, 3, image.pixels.data(), image.width * 3))
     throw Error("cannot encode a " + std::to_string(image.width) + "x" + std::to_string(image.height) + " PNG");
   return bytes;
 }
 
 std::string encodeJpeg(const RgbImage& image, int quality) {
   std::string bytes;
-  auto append = [](void* context, void* data, int size) { static_cast<std::string*>(context)->append(static_cast<char*>(data), size); };
-  if (!stbi_write_jpg_to_func(append, &bytes, image.width, image.height, 3, image.pixels.data(), quality))
+  if (!stbi_write_jpg_to_func(appendToString, &bytes, image.width, image.height, 3, image.pixels.data(), quality))
     throw Error("cannot encode a " + std::to_string(image.width) + "x" + std::to_string(image.height) + " JPEG");
   return bytes;
 }
@@ -88,8 +93,7 @@ Plane<T> readWithOiio(const fs::path& path, OIIO::TypeDesc type, int channel, bo
 
 void writePngGray(const fs::path& path, const Plane<uint8_t>& image) {
   std::string bytes;
-  auto append = [](void* context, void* data, int size) { static_cast<std::string*>(context)->append(static_cast<char*>(data), size); };
-  if (!stbi_write_png_to_func(append, &bytes, image.width, image.height, 1, image.pixels.data(), image.width))
+  if (!stbi_write_png_to_func(appendToString, &bytes, image.width, image.height, 1, image.pixels.data(), image.width))
     throw Error("cannot encode PNG " + path.string());
   writeFileAtomic(path, bytes);
 }

@@ -69,7 +69,6 @@ TriangleMesh clutterMesh(const std::string& entry) {
 json settingsOf(const SceneConfig& scene, uint64_t seed, const GenerateOptions& o) {
   json settings = {{"scene", scene.name}, {"seed", seed}, {"split", scene.split}, {"width", scene.camera.width}, {"height", scene.camera.height},
           {"samples", scene.samples}, {"frames_per_scene", scene.frames_per_scene}, {"image_format", scene.image_format},
-
           {"depth_scale", o.annotate.depth_scale_mm}, {"keypoints", o.annotate.keypoints}};
   if (scene.image_format == "jpg") settings["jpeg_quality"] = scene.jpeg_quality;
   if (o.deformed_split) settings["deformed_split"] = *o.deformed_split;
@@ -395,8 +394,9 @@ GenerateReport generateDataset(const GenerateOptions& o) {
 namespace {
 
 bool sameContents(const fs::path& a, const fs::path& b) {
-  std::error_code ec;
-  if (fs::file_size(a, ec) != fs::file_size(b, ec) || ec) return false;
+  std::error_code ea, eb;
+  const auto size_a = fs::file_size(a, ea), size_b = fs::file_size(b, eb);
+  if (ea || eb || size_a != size_b) return false;
   std::ifstream fa(a, std::ios::binary), fb(b, std::ios::binary);
   std::vector<char> ba(1 << 16), bb(1 << 16);
   while (fa && fb) {
@@ -443,8 +443,7 @@ void mergeDatasets(const std::vector<fs::path>& shards, const fs::path& output, 
       if (i + 1 == shards.size()) throw;
     }
   }
-  std::vector<std::string> splits{first.at("settings").at("split").get<std::string>()};
-  if (first.at("settings").value("deformed_split", json()).is_string()) splits.push_back(first.at("settings").at("deformed_split").get<std::string>());
+  const std::vector<std::string> splits = datasetSplits(shards[0]);  // every shard's settings are the same
   const fs::path output_objects = output / "canomap" / "objects.json";
   if (fs::exists(output_objects)) {
     const json before = readJsonFile(output_objects);

@@ -13,7 +13,6 @@ Plane<float> sensorDepth(const Plane<float>& exact, const RgbImage& rgb, const C
   auto uniform = [&] { return double(rng() >> 11) * 0x1.0p-53; };
   auto gaussian = [&] { return std::sqrt(-2 * std::log(1 - uniform())) * std::cos(2 * M_PI * uniform()); };
   auto point = [&](int x, int y) { return Eigen::Vector3d(camera.rayDirection(x, y) * exact.at(x, y)); };
-  auto srgbToLinear = [](double c) { return c <= 0.04045 ? c / 12.92 : std::pow((c + 0.055) / 1.055, 2.4); };
   for (int y = 0; y < H; ++y)
     for (int x = 0; x < W; ++x) {
       // Draw the same number of random numbers for every pixel so that one pixel's fate does not

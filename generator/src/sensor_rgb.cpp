@@ -24,8 +24,7 @@ RgbImage sensorRgb(const RgbImage& rendered, uint64_t seed, const SensorRgbModel
   static const auto to_linear = [] {
     std::array<float, 256> t{};
     for (int i = 0; i < 256; ++i) {
-      const double c = i / 255.0;
-      t[size_t(i)] = float(c <= 0.04045 ? c / 12.92 : std::pow((c + 0.055) / 1.055, 2.4));
+      t[size_t(i)] = float(srgbToLinear(i / 255.0));
     }
     return t;
   }();
@@ -46,8 +45,7 @@ RgbImage sensorRgb(const RgbImage& rendered, uint64_t seed, const SensorRgbModel
       for (int k = 0; k < 3; ++k) {
         const double s = std::max(0.0, double(p[k]));
         const double v = std::clamp(s + std::sqrt(shot * s + read * read) * gaussian(), 0.0, 1.0);
-        const double srgb = v <= 0.0031308 ? 12.92 * v : 1.055 * std::pow(v, 1 / 2.4) - 0.055;
-        o[k] = uint8_t(std::lround(std::clamp(srgb, 0.0, 1.0) * 255.0));
+        o[k] = uint8_t(std::lround(std::clamp(linearToSrgb(v), 0.0, 1.0) * 255.0));
       }
     }
   return out;

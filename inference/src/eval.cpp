@@ -162,11 +162,12 @@ EvalReport runEval(const EvalOptions& o) {
   const ModelFile& model = est.model();
   const fs::path objects_file = o.data / "canomap" / "objects.json";
   if (!fs::exists(objects_file)) throw InputError(objects_file, "", "missing: eval needs a dataset made by canomap generate (its ground truth)");
-  JsonFields top(readJsonFile(objects_file), objects_file);
   // Default: the dataset's split, and its deformed split when it has one (generate --deformed-split).
-  std::vector<std::string> splits{o.split.empty() ? top.object("settings").string("split", "train_pbr") : o.split};
-  if (o.split.empty() && top.object("settings").has("deformed_split") && fs::is_directory(o.data / top.object("settings").string("deformed_split")))
-    splits.push_back(top.object("settings").string("deformed_split"));
+  std::vector<std::string> splits{o.split};
+  if (o.split.empty()) {
+    splits = datasetSplits(o.data);
+    if (splits.size() > 1 && !fs::is_directory(o.data / splits[1])) splits.pop_back();
+  }
   const DatasetModels models = loadDatasetModels(o.data, o.bundles);
 
   // Dataset obj_id -> model object; per model object its bundle's geodesics and the render mesh tree.

@@ -244,18 +244,14 @@ TrainingSet loadTrainingSet(const std::vector<fs::path>& datasets, std::vector<s
     }
     for (const DatasetObjectRecord& r : readDatasetObjects(data, coco.bundles))
       if (set.objectIndex(r.name) < 0) set.objects.push_back(loadObjectData(r.bundle));
-    const fs::path objects_file = data / "canomap" / "objects.json";
-    JsonFields top(readJsonFile(objects_file), objects_file);
-    // The dataset's split, and its deformed split when it has one (generate --deformed-split).
-    JsonFields settings = top.object("settings");
-    const fs::path split_dir = data / settings.string("split", "train_pbr");
-    if (!fs::is_directory(split_dir)) throw InputError(split_dir, "", "no such split folder");
+    // The dataset's split (required), and its deformed split when it has one.
+    const std::vector<std::string> splits = datasetSplits(data);
+    if (!fs::is_directory(data / splits[0])) throw InputError(data / splits[0], "", "no such split folder");
     std::vector<fs::path> scenes;
-    for (const auto& e : fs::directory_iterator(split_dir))
-      if (e.is_directory()) scenes.push_back(e.path());
-    if (settings.has("deformed_split") && settings.raw("deformed_split").is_string() && fs::is_directory(data / settings.string("deformed_split")))
-      for (const auto& e : fs::directory_iterator(data / settings.string("deformed_split")))
-        if (e.is_directory()) scenes.push_back(e.path());
+    for (const std::string& split : splits)
+      if (fs::is_directory(data / split))
+        for (const auto& e : fs::directory_iterator(data / split))
+          if (e.is_directory()) scenes.push_back(e.path());
     std::sort(scenes.begin(), scenes.end());
     for (const fs::path& scene : scenes) appendCocoFile(scene / "scene_gt_coco.json", scene, true, set);
   }

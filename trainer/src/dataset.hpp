@@ -70,8 +70,8 @@ struct TrainingSet {
 };
 
 // detectron2-style CSE COCO files among the inputs: their ref_model names are matched to the
-// names of these bundles (the bundle's own name when the key is empty), and their file_names are
-// read under image_root (default: the JSON file's folder).
+// names of these bundles (--bundle NAME=DIR, or DIR named as its bundle), and their file_names
+// are read under image_root (default: the JSON file's folder).
 struct CocoInput {
   BundleLocations bundles;  // also where a dataset's moved bundles are (checked by checksum)
   std::filesystem::path image_root;
@@ -98,10 +98,10 @@ struct AugmentOptions {
   int dense_points = 128;
 };
 
-constexpr int kStride = 4;
+constexpr int kStride = 4;  // output maps are at 1/4 of the input resolution
 // Segmentation target of the pixels of instances marked `ignore` (libtorch's cross-entropy
 // default ignore_index): they count neither as object nor as background.
-constexpr int64_t kIgnoreLabel = -100;  // output maps are at 1/4 of the input resolution
+constexpr int64_t kIgnoreLabel = -100;
 // Network input = (RGB in [0, 1] - mean) / std, per channel (ImageNet's statistics).
 constexpr float kImageMean[3] = {0.485f, 0.456f, 0.406f}, kImageStd[3] = {0.229f, 0.224f, 0.225f};
 

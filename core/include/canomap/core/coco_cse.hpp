@@ -29,7 +29,6 @@ struct CseAnnotation {
   // Keypoints relative to the box: x_img = x + dp_x * w / 256 (continuous coordinates).
   std::vector<float> dp_x, dp_y;
   std::vector<int32_t> dp_vertex;
-  bool hasCse() const { return !ref_model.empty(); }
 };
 
 // The field name used in errors: "images[id 3].width", "annotations[id 7].dp_x".

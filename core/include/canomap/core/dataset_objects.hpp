@@ -38,6 +38,10 @@ nlohmann::json datasetObjectJson(const ObjectBundle& bundle, int obj_id, int64_t
 // naming the file and field when a bundle is missing or is another one than the dataset's.
 std::vector<DatasetObjectRecord> readDatasetObjects(const std::filesystem::path& data_dir, const BundleLocations& locations = {});
 
+// The splits `data_dir`/canomap/objects.json's settings record: the split, then the deformed split
+// when the dataset was made with one (generate --deformed-split). The folders may not exist.
+std::vector<std::string> datasetSplits(const std::filesystem::path& data_dir);
+
 // What says which objects a dataset holds, without where their bundles were: compared between
 // shards and between a resumed run and its dataset.
 nlohmann::json objectIdentities(const nlohmann::json& objects);

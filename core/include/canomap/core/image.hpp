@@ -19,6 +19,10 @@ struct RgbImage {
   const uint8_t* at(int x, int y) const { return pixels.data() + (size_t(y) * width + x) * 3; }
 };
 
+// The sRGB transfer function (IEC 61966-2-1) and its inverse, on [0, 1].
+double srgbToLinear(double c);
+double linearToSrgb(double v);
+
 void writePng(const std::filesystem::path& path, const RgbImage& image);  // atomic
 std::string encodePng(const RgbImage& image);                             // the PNG file's bytes
 std::string encodeJpeg(const RgbImage& image, int quality);               // baseline JPEG, quality 1..100
