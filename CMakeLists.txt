@@ -47,6 +47,7 @@ target_link_libraries(canomap_cholmod INTERFACE ${CHOLMOD_LIBRARY})
 
 add_subdirectory(core)
 add_subdirectory(prepare)
+add_subdirectory(objects)
 add_subdirectory(annotator)
 add_subdirectory(parts)
 add_subdirectory(generator)

@@ -25,6 +25,27 @@ TriangleMesh loadMesh(const fs::path& path) {
   return mesh;
 }
 
+void writeObj(const fs::path& obj, const TexturedScan& scan) {
+  const fs::path mtl = fs::path(obj).replace_extension(".mtl"), jpg = fs::path(obj).replace_extension(".jpg");
+  const Vertices normals = vertexNormals(scan.vertices, scan.faces);
+  std::ostringstream o;
+  o.precision(7);
+  o << "# canomap\nmtllib " << mtl.filename().string() << "\n";
+  for (int64_t i = 0; i < scan.vertices.rows(); ++i)
+    o << "v " << scan.vertices(i, 0) << ' ' << scan.vertices(i, 1) << ' ' << scan.vertices(i, 2) << '\n';
+  for (int64_t i = 0; i < normals.rows(); ++i) o << "vn " << normals(i, 0) << ' ' << normals(i, 1) << ' ' << normals(i, 2) << '\n';
+  for (int64_t i = 0; i < scan.corner_uv.rows(); ++i) o << "vt " << scan.corner_uv(i, 0) << ' ' << scan.corner_uv(i, 1) << '\n';
+  o << "usemtl surface\n";
+  for (int64_t f = 0; f < scan.faces.rows(); ++f) {
+    o << 'f';
+    for (int k = 0; k < 3; ++k) o << ' ' << scan.faces(f, k) + 1 << '/' << 3 * f + k + 1 << '/' << scan.faces(f, k) + 1;
+    o << '\n';
+  }
+  writeFileAtomic(jpg, scan.texture_jpeg);
+  writeFileAtomic(mtl, "newmtl surface\nKa 1 1 1\nKd 1 1 1\nKs 0 0 0\nNs 10\nillum 1\nmap_Kd " + jpg.filename().string() + "\n");
+  writeFileAtomic(obj, o.str());
+}
+
 Vertices vertexNormals(const Vertices& v, const Faces& f) {
   Vertices n = Vertices::Zero(v.rows(), 3);
   for (int64_t i = 0; i < f.rows(); ++i) {

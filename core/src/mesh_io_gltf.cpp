@@ -11,8 +11,11 @@
 #include <Eigen/Geometry>
 #include <algorithm>
 #include <cstring>
+#include <sstream>
 
 #include "canomap/core/error.hpp"
+#include "canomap/core/files.hpp"
+#include "canomap/core/mesh_io.hpp"
 #include "mesh_io_internal.hpp"
 
 namespace canomap::detail {
@@ -270,3 +273,110 @@ TriangleMesh loadGltf(const fs::path& path) {
 }
 
 }  // namespace canomap::detail
+
+namespace canomap {
+
+namespace {
+
+// Appends `bytes` to the buffer as a view (4-byte aligned, as glTF requires) and returns its index.
+int appendView(tinygltf::Model& model, const void* bytes, size_t size, int target) {
+  auto& data = model.buffers[0].data;
+  while (data.size() % 4) data.push_back(0);
+  tinygltf::BufferView view;
+  view.buffer = 0;
+  view.byteOffset = data.size();
+  view.byteLength = size;
+  view.target = target;
+  const auto* p = static_cast<const unsigned char*>(bytes);
+  data.insert(data.end(), p, p + size);
+  model.bufferViews.push_back(view);
+  return static_cast<int>(model.bufferViews.size()) - 1;
+}
+
+int appendAccessor(tinygltf::Model& model, int view, int component_type, int type, size_t count, std::vector<double> min = {},
+                   std::vector<double> max = {}) {
+  tinygltf::Accessor a;
+  a.bufferView = view;
+  a.componentType = component_type;
+  a.type = type;
+  a.count = count;
+  a.minValues = std::move(min);
+  a.maxValues = std::move(max);
+  model.accessors.push_back(a);
+  return static_cast<int>(model.accessors.size()) - 1;
+}
+
+}  // namespace
+
+void writeGlb(const std::filesystem::path& glb, const TexturedScan& scan) {
+  const Vertices normals = vertexNormals(scan.vertices, scan.faces);
+  const size_t corners = static_cast<size_t>(scan.faces.rows()) * 3;
+  std::vector<float> position(corners * 3), normal(corners * 3), uv(corners * 2);
+  std::vector<uint32_t> index(corners);
+  std::vector<double> lo(3, 1e300), hi(3, -1e300);
+  for (size_t c = 0; c < corners; ++c) {
+    const int32_t v = scan.faces(int64_t(c / 3), int(c % 3));
+    for (int k = 0; k < 3; ++k) {
+      position[3 * c + k] = float(scan.vertices(v, k));
+      normal[3 * c + k] = float(normals(v, k));
+      lo[k] = std::min(lo[k], double(position[3 * c + k]));
+      hi[k] = std::max(hi[k], double(position[3 * c + k]));
+    }
+    uv[2 * c] = scan.corner_uv(int64_t(c), 0);
+    uv[2 * c + 1] = 1.0f - scan.corner_uv(int64_t(c), 1);  // glTF's v points down the image
+    index[c] = uint32_t(c);
+  }
+  tinygltf::Model model;
+  model.asset.version = "2.0";
+  model.asset.generator = "canomap";
+  model.buffers.emplace_back();
+  const int pos = appendAccessor(model, appendView(model, position.data(), position.size() * 4, TINYGLTF_TARGET_ARRAY_BUFFER),
+                                 TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_VEC3, corners, lo, hi);
+  const int nrm = appendAccessor(model, appendView(model, normal.data(), normal.size() * 4, TINYGLTF_TARGET_ARRAY_BUFFER),
+                                 TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_VEC3, corners);
+  const int tex = appendAccessor(model, appendView(model, uv.data(), uv.size() * 4, TINYGLTF_TARGET_ARRAY_BUFFER),
+                                 TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_VEC2, corners);
+  const int idx = appendAccessor(model, appendView(model, index.data(), index.size() * 4, TINYGLTF_TARGET_ELEMENT_ARRAY_BUFFER),
+                                 TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT, TINYGLTF_TYPE_SCALAR, corners);
+  tinygltf::Image image;
+  image.mimeType = "image/jpeg";
+  image.bufferView = appendView(model, scan.texture_jpeg.data(), scan.texture_jpeg.size(), 0);
+  model.bufferViews.back().target = 0;
+  model.images.push_back(image);
+  tinygltf::Sampler sampler;
+  sampler.magFilter = TINYGLTF_TEXTURE_FILTER_LINEAR;
+  sampler.minFilter = TINYGLTF_TEXTURE_FILTER_LINEAR_MIPMAP_LINEAR;
+  model.samplers.push_back(sampler);
+  tinygltf::Texture texture;
+  texture.source = 0;
+  texture.sampler = 0;
+  model.textures.push_back(texture);
+  tinygltf::Material material;
+  material.name = "surface";
+  material.pbrMetallicRoughness.baseColorTexture.index = 0;
+  material.pbrMetallicRoughness.metallicFactor = 0.0;
+  material.pbrMetallicRoughness.roughnessFactor = 0.9;
+  model.materials.push_back(material);
+  tinygltf::Primitive primitive;
+  primitive.attributes = {{"POSITION", pos}, {"NORMAL", nrm}, {"TEXCOORD_0", tex}};
+  primitive.indices = idx;
+  primitive.material = 0;
+  primitive.mode = TINYGLTF_MODE_TRIANGLES;
+  tinygltf::Mesh mesh;
+  mesh.name = glb.stem().string();
+  mesh.primitives.push_back(primitive);
+  model.meshes.push_back(mesh);
+  tinygltf::Node node;
+  node.mesh = 0;
+  model.nodes.push_back(node);
+  tinygltf::Scene scene;
+  scene.nodes = {0};
+  model.scenes.push_back(scene);
+  model.defaultScene = 0;
+  std::ostringstream out;
+  tinygltf::TinyGLTF writer;
+  if (!writer.WriteGltfSceneToStream(&model, out, false, true)) throw Error("could not serialise " + glb.string());
+  writeFileAtomic(glb, out.str());
+}
+
+}  // namespace canomap

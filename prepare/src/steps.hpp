@@ -49,11 +49,6 @@ struct ComponentFilter {
 };
 ComponentFilter dropSmallComponents(const TriangleMesh& mesh, double min_area_fraction);
 
-// CGAL's 3D alpha wrapping of the triangles (any soup: several pieces, intersecting, open or
-// non-manifold): a watertight, 2-manifold, self-intersection-free surface about `offset` outside
-// the input, which no ball of radius `alpha` can cross. Honours SIGINT/SIGTERM.
-TriangleMesh alphaWrap(const Vertices& v, const Faces& f, double alpha, double offset);
-
 // The surface the canonical vertices live on, from the welded scan (canonical frame, metres):
 // floaters dropped, CGAL's alpha wrap when the options and the topology ask for it (its alpha
 // grown until the pieces join), simplified to the vertex budget.

@@ -73,17 +73,6 @@ ComponentFilter dropSmallComponents(const TriangleMesh& mesh, double min_area_fr
   return out;
 }
 
-TriangleMesh alphaWrap(const Vertices& v, const Faces& f, double alpha, double offset) {
-  const CgalSoup soup = toCgalSoup(v, f);
-  CgalSurfaceMesh wrap;
-  InterruptibleVisitor visitor;
-  CGAL::alpha_wrap_3(soup.points, soup.triangles, alpha, offset, wrap, CGAL::parameters::default_values(),
-                     CGAL::parameters::visitor(std::ref(visitor)));
-  if (wrap.number_of_faces() == 0) throw Error("alpha wrapping produced no surface");
-  wrap.collect_garbage();
-  return fromCgalSurfaceMesh(wrap, "alpha wrapping");
-}
-
 CanonicalSurface canonicalSurface(const TriangleMesh& welded, const TopologyReport& topology, double diagonal_m,
                                   const PrepareOptions& options, const std::filesystem::path& scan) {
   CanonicalSurface out;
@@ -144,3 +133,19 @@ CanonicalSurface canonicalSurface(const TriangleMesh& welded, const TopologyRepo
 }
 
 }  // namespace canomap::detail
+
+namespace canomap {
+
+TriangleMesh alphaWrap(const Vertices& v, const Faces& f, double alpha, double offset) {
+  using namespace detail;
+  const CgalSoup soup = toCgalSoup(v, f);
+  CgalSurfaceMesh wrap;
+  InterruptibleVisitor visitor;
+  CGAL::alpha_wrap_3(soup.points, soup.triangles, alpha, offset, wrap, CGAL::parameters::default_values(),
+                     CGAL::parameters::visitor(std::ref(visitor)));
+  if (wrap.number_of_faces() == 0) throw Error("alpha wrapping produced no surface");
+  wrap.collect_garbage();
+  return fromCgalSurfaceMesh(wrap, "alpha wrapping");
+}
+
+}  // namespace canomap

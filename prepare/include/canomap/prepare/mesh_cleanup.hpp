@@ -42,4 +42,9 @@ CleanupReport cleanScan(TriangleMesh& mesh, double relative_weld_tolerance);
 
 double boundingBoxDiagonal(const Vertices& v);
 
+// CGAL's 3D alpha wrapping of the triangles (any soup: several pieces, intersecting, open or
+// non-manifold): a watertight, 2-manifold, self-intersection-free surface about `offset` outside
+// the input, which no ball of radius `alpha` can cross. Honours SIGINT/SIGTERM.
+TriangleMesh alphaWrap(const Vertices& v, const Faces& f, double alpha, double offset);
+
 }  // namespace canomap
