@@ -62,11 +62,37 @@ std::vector<int32_t> vertexIds(JsonFields& p, const std::string& key, int64_t ve
 
 }  // namespace
 
-PartSet parsePartSet(const json& doc, const fs::path& source, int64_t vertex_count, bool require_vertices) {
+namespace {
+
+// What turns parts given as points of the scan into canonical vertices.
+struct ScanFrame {
+  Eigen::Matrix4d scan_to_canonical;
+  const Vertices* canonical;
+  const BundleGeodesics* geodesics;
+};
+
+std::vector<int32_t> seedsFromPoints(JsonFields& p, const ScanFrame& scan) {
+  const json& v = p.raw("seed_points");
+  if (!v.is_array() || v.empty()) p.fail("seed_points", "expected an array of [x, y, z] points of the scan");
+  if (v.size() > kMaxSeedsPerPart) p.fail("seed_points", std::to_string(v.size()) + " points, at most " + std::to_string(kMaxSeedsPerPart) + " are allowed");
+  std::vector<int32_t> seeds;
+  for (const json& q : v) {
+    if (!q.is_array() || q.size() != 3 || !std::all_of(q.begin(), q.end(), [](const json& x) { return x.is_number() && std::isfinite(x.get<double>()); }))
+      p.fail("seed_points", "expected points [x, y, z] of three finite numbers");
+    const Eigen::Vector4d h = scan.scan_to_canonical * Eigen::Vector4d(q[0].get<double>(), q[1].get<double>(), q[2].get<double>(), 1.0);
+    seeds.push_back(nearestVertex(*scan.canonical, h.head<3>()));
+  }
+  return seeds;
+}
+
+PartSet parseParts(const json& doc, const fs::path& source, int64_t vertex_count, bool require_vertices, const ScanFrame* scan) {
   JsonFields top(doc, source);
   top.integer("version", kPartsFormatVersion, kPartsFormatVersion, kPartsFormatVersion);
   PartSet set;
   set.object = top.string("object", "");
+  const bool scan_frame = top.string("frame", "canonical", {"canonical", "scan"}) == "scan";
+  if (scan_frame && !scan)
+    top.fail("frame", "parts given as points of the scan (\"frame\": \"scan\") are resolved on an object bundle: give the bundle");
   if (top.has("parts") && !top.raw("parts").is_array()) top.fail("parts", "expected an array of parts");
   const std::vector<JsonFields> parts = top.objects("parts");
   if (parts.size() > kMaxParts) top.fail("parts", std::to_string(parts.size()) + " parts, at most " + std::to_string(kMaxParts) + " are allowed");
@@ -76,11 +102,13 @@ PartSet parsePartSet(const json& doc, const fs::path& source, int64_t vertex_cou
     part.name = p.string("name");
     checkPartName(part.name, source, p.path("name"));
     if (!names.insert(part.name).second) p.fail("name", "a second part named '" + part.name + "'");
-    part.seed_vertices = vertexIds(p, "seed_vertices", vertex_count, kMaxSeedsPerPart, false);
+    part.seed_vertices = scan_frame ? seedsFromPoints(p, *scan) : vertexIds(p, "seed_vertices", vertex_count, kMaxSeedsPerPart, false);
     part.geodesic_radius_m = p.number("geodesic_radius_m");
     if (!(part.geodesic_radius_m >= 0) || !std::isfinite(part.geodesic_radius_m))
       p.fail("geodesic_radius_m", "expected a finite radius >= 0 metres");
-    if (require_vertices || p.has("vertices")) {
+    if (scan_frame) {
+      part.vertices = geodesicBall(*scan->geodesics, part.seed_vertices, part.geodesic_radius_m);
+    } else if (require_vertices || p.has("vertices")) {
       part.vertices = vertexIds(p, "vertices", vertex_count, size_t(vertex_count), !require_vertices);
       std::sort(part.vertices.begin(), part.vertices.end());
       part.vertices.erase(std::unique(part.vertices.begin(), part.vertices.end()), part.vertices.end());
@@ -94,6 +122,12 @@ PartSet parsePartSet(const json& doc, const fs::path& source, int64_t vertex_cou
   return set;
 }
 
+}  // namespace
+
+PartSet parsePartSet(const json& doc, const fs::path& source, int64_t vertex_count, bool require_vertices) {
+  return parseParts(doc, source, vertex_count, require_vertices, nullptr);
+}
+
 PartSet readPartSet(const fs::path& file, int64_t vertex_count) { return parsePartSet(readJsonFile(file), file, vertex_count); }
 
 PartSet readPartSet(const fs::path& file, const ObjectBundle& bundle) {
@@ -101,7 +135,20 @@ PartSet readPartSet(const fs::path& file, const ObjectBundle& bundle) {
   // The object first: parts of another object would otherwise fail on a vertex id, misleadingly.
   if (doc.is_object() && doc.contains("object") && doc["object"].is_string() && doc["object"] != bundle.name())
     throw InputError(file, "object", "parts of '" + doc["object"].get<std::string>() + "', but the bundle " + bundle.dir().string() + " is '" + bundle.name() + "'");
-  PartSet set = parsePartSet(doc, file, bundle.vertexCount());
+  PartSet set;
+  if (doc.is_object() && doc.value("frame", json()) == "scan") {
+    const json& t = bundle.info().at("canonical_transform");
+    ScanFrame scan;
+    for (int r = 0; r < 4; ++r)
+      for (int c = 0; c < 4; ++c) scan.scan_to_canonical(r, c) = t.at(r).at(c).get<double>();
+    const TriangleMesh canonical = bundle.canonicalMesh();
+    const auto geodesics = bundle.geodesics();
+    scan.canonical = &canonical.vertices;
+    scan.geodesics = geodesics.get();
+    set = parseParts(doc, file, bundle.vertexCount(), true, &scan);
+  } else {
+    set = parsePartSet(doc, file, bundle.vertexCount());
+  }
   if (set.object.empty()) set.object = bundle.name();
   return set;
 }

@@ -3,12 +3,14 @@
 // atomic saves with a backup.
 #include <gtest/gtest.h>
 
+#include <Eigen/Geometry>
 #include <cmath>
 #include <fstream>
 #include <unistd.h>
 
 #include "canomap/core/error.hpp"
 #include "canomap/core/files.hpp"
+#include "canomap/core/json_fields.hpp"
 #include "canomap/core/mesh_io.hpp"
 #include "canomap/parts/parts.hpp"
 #include "canomap/prepare/prepare.hpp"
@@ -206,6 +208,65 @@ TEST(Parts, GraspPointsAndNearestVertex) {
   EXPECT_FALSE(isGraspPoint(p, d));
   const TriangleMesh mesh = bundle.canonicalMesh();
   for (int32_t v : {0, 17, 400}) EXPECT_EQ(nearestVertex(mesh.vertices, mesh.vertices.row(v).transpose() * 1.02), v);
+}
+
+TEST(Parts, PointsOfTheScanResolveThroughTheCanonicalTransform) {
+  // A scan in centimetres, off-centre and turned: prepare's PCA frame moves and scales it, so a point
+  // of the scan file names the canonical vertex at canonical_transform * point.
+  const fs::path d = test::scratchDir("parts_scan_frame_" + std::to_string(getpid()));
+  TriangleMesh scan = test::icosphere(3, 5.0);
+  scan.vertices.col(0) *= 2.0;  // an ellipsoid, so that PCA's axes are defined
+  scan.vertices.col(1) *= 1.4;
+  const Eigen::Matrix3d turn = Eigen::AngleAxisd(0.7, Eigen::Vector3d(1, 2, 3).normalized()).toRotationMatrix();
+  for (int64_t i = 0; i < scan.vertices.rows(); ++i)
+    scan.vertices.row(i) = (turn * scan.vertices.row(i).transpose() + Eigen::Vector3d(30, -12, 4)).transpose();
+  writePly(d / "scan.ply", scan, false);
+  PrepareOptions o;
+  o.lbo_eigenpairs = 8;
+  o.show_progress = false;
+  o.units = "cm";
+  o.symmetry = false;
+  prepareObject(d / "scan.ply", d / "bundle", o);
+  const ObjectBundle bundle = ObjectBundle::open(d / "bundle");
+  const TriangleMesh canonical = bundle.canonicalMesh();
+  Eigen::Matrix4d t;
+  for (int r = 0; r < 4; ++r)
+    for (int c = 0; c < 4; ++c) t(r, c) = bundle.info()["canonical_transform"][r][c].get<double>();
+  const std::vector<int64_t> picked = {3, 100, 500};
+  json parts = json::array();
+  for (int64_t v : picked) {
+    const Eigen::Vector3d p = scan.vertices.row(v);
+    parts.push_back({{"name", "p" + std::to_string(v)}, {"seed_points", {{p.x(), p.y(), p.z()}}}, {"geodesic_radius_m", 0.01}});
+  }
+  writeFileAtomic(d / "parts.json", json({{"version", 1}, {"frame", "scan"}, {"parts", parts}}).dump());
+  const PartSet set = readPartSet(d / "parts.json", bundle);
+  ASSERT_EQ(set.parts.size(), picked.size());
+  const auto geo = bundle.geodesics();
+  for (size_t i = 0; i < picked.size(); ++i) {
+    const Eigen::Vector3d p = scan.vertices.row(picked[i]);
+    const Eigen::Vector3d expected = (t * p.homogeneous()).head<3>();
+    ASSERT_EQ(set.parts[i].seed_vertices.size(), 1u);
+    const Eigen::Vector3d got = canonical.vertices.row(set.parts[i].seed_vertices[0]);
+    EXPECT_LT((got - expected).norm(), 1e-6) << "scan vertex " << picked[i];
+    EXPECT_EQ(set.parts[i].vertices, geodesicBall(*geo, set.parts[i].seed_vertices, 0.01));
+  }
+  // Without a bundle the file cannot be resolved, and says so; a malformed point names its field.
+  const json doc = readJsonFile(d / "parts.json");
+  try {
+    parsePartSet(doc, "parts.json", bundle.vertexCount());
+    ADD_FAILURE() << "expected an error";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("frame"), std::string::npos) << e.what();
+  }
+  json bad = doc;
+  bad["parts"][0]["seed_points"] = {{1, 2}};
+  writeFileAtomic(d / "bad.json", bad.dump());
+  try {
+    readPartSet(d / "bad.json", bundle);
+    ADD_FAILURE() << "expected an error";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("parts[0].seed_points"), std::string::npos) << e.what();
+  }
 }
 
 }  // namespace

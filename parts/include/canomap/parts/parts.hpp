@@ -10,6 +10,12 @@
 // consumer uses; "color" is optional (drawing only). Files written here always hold vertices equal
 // to geodesicBall(seed_vertices, geodesic_radius_m); a hand-edited file may list other vertices and
 // is read as written.
+//
+// A file can also give parts as points of the scan, for a scan that has no bundle yet (canomap fit
+// --parts, the default object's parts.json): "frame": "scan", and each part has "seed_points":
+// [[x, y, z], ...] in the scan file's coordinates and units instead of seed_vertices. Read with a
+// bundle, each point maps through object.json's canonical_transform to its nearest canonical
+// vertex, and vertices are the geodesic ball; without a bundle such a file is an error.
 #pragma once
 
 #include <cstdint>
@@ -59,7 +65,8 @@ void checkPartColor(const std::string& color, const std::filesystem::path& sourc
 // by seeds and radius alone (the UI's save request), leaving `vertices` empty for the caller to fill.
 PartSet parsePartSet(const nlohmann::json& doc, const std::filesystem::path& source, int64_t vertex_count, bool require_vertices = true);
 PartSet readPartSet(const std::filesystem::path& file, int64_t vertex_count);
-// The same, for a bundle: also checks that the file's object is the bundle's.
+// The same, for a bundle: also checks that the file's object is the bundle's, and resolves parts
+// given as points of the scan ("frame": "scan").
 PartSet readPartSet(const std::filesystem::path& file, const ObjectBundle& bundle);
 // A missing file is an empty set for the bundle's object (the start of `parts add` and `serve`).
 PartSet readPartSetOrEmpty(const std::filesystem::path& file, const ObjectBundle& bundle);
