@@ -224,6 +224,7 @@ GenerateReport generateDataset(const GenerateOptions& o) {
   std::mutex mutex;
   std::set<fs::path> touched_scenes;
   ProgressBar bar("generate", int64_t(todo.size()), "frames", !o.quiet);
+  if (o.max_seconds > 0) bar.setTimeBudget(o.max_seconds);
   AnnotateOptions annotate = o.annotate;
   annotate.threads = threads_per_worker;
 
@@ -241,10 +242,13 @@ GenerateReport generateDataset(const GenerateOptions& o) {
       ++report.failed;
       report.errors.push_back(failure);
     };
+    int64_t started = 0;
     for (;;) {
       if (interruptRequested() || stop_all) break;
+      if (o.max_seconds > 0 && started > 0 && seconds(t_start) >= o.max_seconds) break;  // each worker renders one frame at least
       const size_t i = next.fetch_add(1);
       if (i >= todo.size()) break;
+      ++started;
       const int64_t f = todo[i];
       const auto t_frame = std::chrono::steady_clock::now();
       std::string error;

@@ -429,6 +429,8 @@ EvalReport runEval(const EvalOptions& o) {
     if (s.corr_median >= 0) corr.push_back(s.corr_median), gps.push_back(s.corr_gps);
   }
   report.m1 = double(std::count_if(ious.begin(), ious.end(), [](double x) { return x >= 0.5; })) / double(ious.size());
+  report.mean_iou = std::accumulate(ious.begin(), ious.end(), 0.0) / double(ious.size());
+  report.median_geodesic_error = corr.empty() ? -1 : median(corr);
   md << "## Segmentation (M1) and correspondences\n\n";
   md << "| targets | M1: IoU >= 0.5 | mean IoU | median IoU | median geodesic error / diameter (per target) | mean GPS |\n|---|---|---|---|---|---|\n";
   md << "| " << scores.size() << " | " << pct(report.m1) << " | " << num(std::accumulate(ious.begin(), ious.end(), 0.0) / ious.size(), "%.3f") << " | "
@@ -529,6 +531,8 @@ EvalReport runEval(const EvalOptions& o) {
           md << "| " << st << " | " << (inf ? "inferred" : "ground truth") << " | " << kinds[kind] << " | " << n << " | " << unstable << " | "
              << pct(planned / nn) << " | " << pct(lifted / nn) << " | " << pct(handed / nn) << " |\n";
           if (st == "best" && inf && kind == 1) report.m3_rigid = lifted / nn, report.m4_rigid = handed / nn;
+          if (st == "best" && inf && kind == 2) report.m3_deformed = lifted / nn, report.m4_deformed = handed / nn;
+          if (st == "best" && !inf && kind == 1) report.m3_rigid_truth = lifted / nn, report.m4_rigid_truth = handed / nn;
         }
     std::ostringstream gcsv;
     gcsv << "scene_id,im_id,gt_id,deformed,strategy,poses,planned,at_rest,lifted,handed_off,note\n";

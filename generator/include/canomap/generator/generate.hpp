@@ -26,6 +26,10 @@ struct GenerateOptions {
   std::optional<std::string> deformed_split;      // frames with a deformed target go to this split instead
   int shard_index = 0, shard_count = 1;        // render frames f with f % count == index
   bool resume = false;                         // skip finished frames of an existing dataset
+  // > 0: no frame is started after this many seconds (but each worker renders one); frames in
+  // flight finish, and the dataset is complete for the frames rendered (a --resume continues it).
+  // The frames are started in order.
+  double max_seconds = 0;
   std::filesystem::path blender = "blender";
   double frame_timeout_s = 900;                // a worker silent this long is killed, the frame retried
   int recycle_every = 100;                     // restart each worker after this many frames (Blender's memory grows)

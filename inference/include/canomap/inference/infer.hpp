@@ -81,10 +81,14 @@ struct EvalOptions {
 struct EvalReport {
   int images = 0, instances = 0;
   double m1 = 0;                // instances with mask IoU >= 0.5
+  double mean_iou = 0;
+  double median_geodesic_error = -1;  // median over targets of each target's median pixel error / diameter
   double adds_rigid = 0, adds_deformed = 0;  // ADD-S recall at 10% of the diameter (default method)
   double mssd = 0, mspd = 0;    // BOP's average recalls
   // With grasp: simulated M3 and M4 of the `best` strategy from inferred poses, rigid targets.
   double m3_rigid = -1, m4_rigid = -1;
+  double m3_deformed = -1, m4_deformed = -1;          // the same, deformed targets
+  double m3_rigid_truth = -1, m4_rigid_truth = -1;    // from ground-truth poses, rigid targets
 };
 EvalReport runEval(const EvalOptions& options);
 
