@@ -8,11 +8,13 @@
 #include "canomap/prepare/prepare.hpp"
 #include "canomap/generator/generate.hpp"
 #include "canomap/inference/infer.hpp"
+#include "canomap/objects/turtle.hpp"
 #include "canomap/trainer/train.hpp"
 #include "canomap/core/bundle.hpp"
 #include "canomap/core/error.hpp"
 #include "canomap/core/progress.hpp"
 #include "canomap/core/version.hpp"
+#include "fit_cli.hpp"
 #include "grasp_cli.hpp"
 #include "parts_cli.hpp"
 
@@ -88,6 +90,17 @@ int main(int argc, char** argv) {
   canomap::cli::GraspArgs grasp_args;
   canomap::cli::addGraspCommand(app, grasp_args);
 
+  canomap::TurtleOptions turtle_opt;
+  std::string turtle_out;
+  auto* turtle = app.add_subcommand("turtle", "Write the default object: a plush-turtle-like textured scan (OBJ + MTL + JPEG, GLB) and its parts.json");
+  turtle->add_option("-o,--output", turtle_out, "Folder for turtle.obj, turtle.mtl, turtle.jpg, turtle.glb, parts.json")->required();
+  turtle->add_option("--alpha", turtle_opt.alpha_m, "Alpha wrapping's alpha in metres (sets the triangle size)")->check(CLI::Range(0.001, 0.05))->capture_default_str();
+  turtle->add_option("--texture-size", turtle_opt.texture_size, "Texture pixels (square)")->check(CLI::Range(256, 16384))->capture_default_str();
+  turtle->add_option("--seed", turtle_opt.seed, "Seed of the fabric's spots and colours")->capture_default_str();
+
+  canomap::cli::FitArgs fit_args;
+  canomap::cli::addFitCommand(app, fit_args);
+
   canomap::GenerateOptions gen;
   std::string gen_resolution, gen_shard, gen_split;
   int gen_samples = 0;
@@ -107,6 +120,8 @@ int main(int argc, char** argv) {
       ->check(CLI::IsMember({"auto", "png", "jpg"}));
   generate->add_option("--shard", gen_shard, "Render only frames f % N == I: I/N, auto (Slurm array) or auto/N (Slurm or Kubernetes Indexed Job)");
   generate->add_flag("--resume", gen.resume, "Continue a dataset: frames whose files are complete are skipped");
+  double gen_minutes = 0;
+  generate->add_option("--minutes", gen_minutes, "Start no frame after this many minutes (frames in flight finish; --resume continues)")->check(CLI::PositiveNumber);
   generate->add_option("--blender", gen.blender, "Blender executable")->capture_default_str();
   generate->add_option("--frame-timeout", gen.frame_timeout_s, "Seconds before a silent worker is killed and its frame retried")->check(CLI::PositiveNumber)->capture_default_str();
   generate->add_option("--recycle", gen.recycle_every, "Restart each Blender worker after this many frames")->check(CLI::PositiveNumber)->capture_default_str();
@@ -260,8 +275,15 @@ int main(int argc, char** argv) {
       prep.show_progress = !quiet;
       return runPrepare(scan, out, prep);
     }
+    if (*fit_args.fit) return canomap::cli::runFitCommand(fit_args);
     if (*parts_args.parts) return canomap::cli::runPartsCommand(parts_args);
     if (*grasp_args.grasp) return canomap::cli::runGraspCommand(grasp_args);
+    if (*turtle) {
+      const canomap::TurtleFiles t = canomap::writeTurtle(turtle_out, turtle_opt);
+      std::printf("wrote %s, %s and %s: %lld vertices, %lld faces\n", t.obj.c_str(), t.glb.c_str(), t.parts.c_str(), (long long)t.vertices,
+                  (long long)t.faces);
+      return 0;
+    }
     if (*info) {
       std::cout << canomap::describeBundle(info_dir, verify);
       return 0;
@@ -277,6 +299,7 @@ int main(int argc, char** argv) {
         gen.resolution = std::make_pair(w, h);
       }
       if (gen_samples > 0) gen.samples = gen_samples;
+      gen.max_seconds = 60.0 * gen_minutes;
       if (!gen_split.empty()) gen.split = gen_split;
       if (!gen_image_format.empty()) gen.image_format = gen_image_format;
       if (!gen_deformed_split.empty()) gen.deformed_split = gen_deformed_split;

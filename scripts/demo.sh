@@ -1,58 +1,86 @@
 #!/usr/bin/env bash
-# The whole pipeline on the bundled default object, at small scale: the stages that exist so far
-# (prepare, parts, generate, annotate, train, export, infer, eval, grasp).
+# `make demo`: scan to grasp on the default object (a plush-turtle-like scan the project makes), or
+# on yours: `make demo OBJECT=scan.glb [PARTS=parts.json]`.
+#   canomap fit     prepare -> held-out and training frames -> train -> export -> eval with
+#                   simulated grasps, in one time budget (resumable: run the demo again after a stop)
+#   canomap infer   the model on the held-out frames: masks, canonical maps, object and part poses
+#   canomap grasp   one held-out frame's object: a grasp and a hand-off, checked in MuJoCo
+# then one summary table and where the pictures are.
+#
+# Sizes (environment): DEMO_MINUTES (25: the fit's budget; about 30 minutes in all on 2 cores),
+# DEMO_VERTICES (25000), DEMO_RESOLUTION (320x240), DEMO_HELDOUT (30 frames), OUT (demo-output).
 set -euo pipefail
 BUILD=${1:-build}
 cd "$(dirname "$0")/.."
-OUT=demo-output
-SCAN=/usr/share/assimp/models/Collada/duck.dae   # textured COLLADA duck from assimp-testmodels
+CANOMAP=$BUILD/cli/canomap
+OUT=${OUT:-demo-output}
+MINUTES=${DEMO_MINUTES:-25}
+VERTICES=${DEMO_VERTICES:-25000}
+RESOLUTION=${DEMO_RESOLUTION:-320x240}
+HELDOUT=${DEMO_HELDOUT:-30}
+PYTHON=${PYTHON:-/usr/bin/python3}
+
+if [ -z "${OBJECT:-}" ]; then
+  echo "== the default object: cmake --build $BUILD --target default_object (canomap turtle)"
+  cmake --build "$BUILD" --target default_object
+  OBJECT=$BUILD/objects/turtle/turtle.glb
+  PARTS=${PARTS:-$BUILD/objects/turtle/parts.json}
+fi
+[ -f "$OBJECT" ] || { echo "demo: error: OBJECT=$OBJECT: no such file" >&2; exit 2; }
+[ -z "${PARTS:-}" ] || [ -f "$PARTS" ] || { echo "demo: error: PARTS=$PARTS: no such file" >&2; exit 2; }
+STEM=$(basename "${OBJECT%.*}")
+FIT=$OUT/$STEM
 mkdir -p "$OUT"
-echo "== canomap prepare $SCAN"
-"$BUILD/cli/canomap" prepare "$SCAN" -o "$OUT/duck" --diameter 0.12 --force
+
 echo
-echo "== canomap info $OUT/duck --verify"
-"$BUILD/cli/canomap" info "$OUT/duck" --verify
-echo
-echo "== canomap parts: a wing (from a point of the canonical frame), its mirror, the face; drawn in parts.png"
-rm -f "$OUT/duck/parts.json"
-"$BUILD/cli/canomap" parts add "$OUT/duck" --name left_wing --seed-point 0,0.02,0.04 --radius 0.02
-"$BUILD/cli/canomap" parts mirror "$OUT/duck" --name left_wing
-"$BUILD/cli/canomap" parts add "$OUT/duck" --name face --seed-point 0.05,0,0 --radius 0.03
-"$BUILD/cli/canomap" parts render "$OUT/duck" -o "$OUT/parts.png"
-echo "(to make parts in a browser: $BUILD/cli/canomap parts serve $OUT/duck)"
-echo
-echo "== canomap generate $OUT/duck -o $OUT/data -n 8 (tabletop, 320x240)"
-rm -rf "$OUT/data"
-"$BUILD/cli/canomap" generate "$OUT/duck" -o "$OUT/data" -n 8 --resolution 320x240 --seed 1
-echo
-echo "== canomap annotate $OUT/data --check"
-"$BUILD/cli/canomap" annotate "$OUT/data" --check
-echo
-echo "== canomap train $OUT/data -o $OUT/run --steps 40 (a demonstration: a useful model needs ~1,000 frames and an hour)"
-rm -rf "$OUT/run"
-"$BUILD/cli/canomap" train "$OUT/data" -o "$OUT/run" --steps 40 --batch 4 --validate-every 20
-echo
-echo "== canomap export $OUT/run -o $OUT/duck.cmap --onnx $OUT/duck.onnx"
-"$BUILD/cli/canomap" export "$OUT/run" -o "$OUT/duck.cmap" --onnx "$OUT/duck.onnx"
-echo
-echo "== canomap infer $OUT/duck.cmap $OUT/data/train_pbr -o $OUT/infer --viz $OUT/infer/viz (RGB-D: poses of every instance)"
-rm -rf "$OUT/infer"
-"$BUILD/cli/canomap" infer "$OUT/duck.cmap" "$OUT/data/train_pbr" -o "$OUT/infer" --viz "$OUT/infer/viz" --parts "$OUT/duck/parts.json"
-echo
-echo "== canomap eval $OUT/duck.cmap $OUT/data -o $OUT/eval (scored on its own training frames: a smoke test, not a measurement)"
-rm -rf "$OUT/eval"
-"$BUILD/cli/canomap" eval "$OUT/duck.cmap" "$OUT/data" -o "$OUT/eval" --default-only --parts "$OUT/duck/parts.json" --grasp
-echo
-echo "== canomap grasp: frame 0's duck, the extrinsics from its frame spec, a hand-off, checked in MuJoCo"
-rm -rf "$OUT/grasp"
-POSES=$(ls "$OUT/infer"/*.json | head -1)
-if ! "$BUILD/cli/canomap" grasp "$POSES" --model "$OUT/duck.cmap" --world-from-camera "$OUT/data/train_pbr/000000/canomap/specs/000000.json" \
-    --gripper soft-4finger --handoff --viz --simulate -o "$OUT/grasp"; then
-  echo "(no grasp: the model of this 40-step demonstration may not have found the duck)"
+echo "== canomap fit $OBJECT -o $FIT --minutes $MINUTES --grasp"
+RESUME=()
+[ -f "$FIT/fit.json" ] && RESUME=(--resume)  # a demo that was stopped continues where it was
+"$CANOMAP" fit "$OBJECT" -o "$FIT" --minutes "$MINUTES" --vertices "$VERTICES" --resolution "$RESOLUTION" --heldout "$HELDOUT" \
+  ${PARTS:+--parts "$PARTS"} --grasp ${DEMO_FIT_FLAGS:-} "${RESUME[@]}"
+
+PARTS_ARG=()
+if [ -f "$FIT/object/parts.json" ]; then
+  PARTS_ARG=(--parts "$FIT/object/parts.json")
+  "$CANOMAP" parts render "$FIT/object" "$FIT/object/parts.json" -o "$OUT/parts.png" > /dev/null
 fi
 echo
-echo "parts: $OUT/duck/parts.json, $OUT/parts.png"
-echo "images: $OUT/data/train_pbr/000000/rgb/, masks: mask_visib/, canonical vertices: canomap/vertex/"
-echo "training: $OUT/run/curves.png, $OUT/run/val_canonical_map.png; model: $OUT/duck.cmap, $OUT/duck.onnx"
-echo "grasp: $OUT/grasp/grasp.json, $OUT/grasp/arm1.script, $OUT/grasp/grasp.png; simulated M3/M4: $OUT/eval/report.md"
-echo "inference: $OUT/infer/*.json, $OUT/infer/results.csv (BOP19), $OUT/infer/viz/*.png; evaluation: $OUT/eval/report.md"
+echo "== canomap infer $FIT/model.cmap $FIT/heldout/train_pbr -o $OUT/infer --viz $OUT/infer/viz"
+rm -rf "$OUT/infer"
+"$CANOMAP" infer "$FIT/model.cmap" "$FIT/heldout/train_pbr" -o "$OUT/infer" --viz "$OUT/infer/viz" "${PARTS_ARG[@]}" --quiet
+
+# The first held-out frame in which the object was found: its poses, and the camera's pose in the
+# world from that frame's spec (a robot would give its calibrated extrinsics, or `table`).
+POSES=$("$PYTHON" - "$OUT/infer" <<'EOF'
+import json, pathlib, sys
+for p in sorted(pathlib.Path(sys.argv[1]).glob("*.json")):
+    d = json.loads(p.read_text())
+    if any(i.get("object") for i in d.get("instances", [])):
+        print(p); break
+EOF
+)
+echo
+rm -rf "$OUT/grasp"
+if [ -n "$POSES" ]; then
+  FRAME=$(basename "$POSES" .json)
+  SPEC=$FIT/heldout/train_pbr/${FRAME%_*}/canomap/specs/${FRAME#*_}.json
+  echo "== canomap grasp $POSES --world-from-camera $SPEC --handoff --simulate --viz -o $OUT/grasp"
+  "$CANOMAP" grasp "$POSES" --model "$FIT/model.cmap" --world-from-camera "$SPEC" --gripper soft-4finger --handoff --viz --simulate -o "$OUT/grasp" \
+    || echo "(no grasp on this frame: see $OUT/grasp and eval's grasp table for every frame)"
+else
+  echo "(the object was found in no held-out frame: a longer fit is needed, DEMO_MINUTES)"
+fi
+
+echo
+echo "== summary ($FIT/summary.md)"
+sed -n '3,$p' "$FIT/summary.md" | sed '/^Files:/d'
+echo "pictures:"
+[ -f "$OUT/parts.png" ] && echo "  parts on the mesh             $OUT/parts.png"
+echo "  canonical mesh (geodesics)    $FIT/object/preview.png"
+echo "  training curves               $FIT/run/curves.png"
+echo "  canonical maps (validation)   $FIT/run/val_canonical_map.png"
+echo "  masks, canonical maps, axes   $OUT/infer/viz/*.png"
+[ -f "$OUT/grasp/grasp.png" ] && echo "  grasp frames                  $OUT/grasp/grasp.png"
+echo "  evaluation plots              $FIT/eval/*.png"
+echo "files: model $FIT/model.cmap (libtorch) and $FIT/model.onnx (OpenCV DNN); poses $OUT/infer/*.json, $OUT/infer/results.csv (BOP19);"
+echo "       report $FIT/eval/report.md; robot programs $OUT/grasp/*.script"

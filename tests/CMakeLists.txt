@@ -118,7 +118,17 @@ target_link_libraries(robot_unit_tests PRIVATE canomap_robot)
 add_test(NAME cli.grasp COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/robot/grasp_cli.sh $<TARGET_FILE:canomap> ${SYSTEM_PYTHON} ${CMAKE_BINARY_DIR}/test-scratch/grasp_cli)
 set_tests_properties(cli.grasp PROPERTIES LABELS "cli;sanitize" TIMEOUT 300)
 
+# The default object (issue 16): its surface, texture coordinates and files (a few seconds of alpha
+# wrapping: label "accuracy", not under the sanitizers).
+canomap_accuracy_test(objects_tests objects/turtle_test.cpp)
+target_link_libraries(objects_tests PRIVATE canomap_objects)
+
+# `make demo`'s script at tiny sizes (issue 16): scan to grasp, every stage's output checked.
+add_test(NAME cli.demo COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/demo.sh $<TARGET_FILE:canomap> ${SYSTEM_PYTHON} ${PROJECT_SOURCE_DIR}
+  ${CMAKE_BINARY_DIR}/test-scratch/demo)
+set_tests_properties(cli.demo PROPERTIES LABELS "cli;blender" TIMEOUT 900)
+
 # The sanitizer build runs only the unit and "sanitize" tests: it need not compile the others.
 if(CANOMAP_SANITIZE)
-  set_target_properties(prepare_accuracy_tests prepare_corpus_tests generator_blender_tests PROPERTIES EXCLUDE_FROM_ALL ON)
+  set_target_properties(prepare_accuracy_tests prepare_corpus_tests generator_blender_tests objects_tests PROPERTIES EXCLUDE_FROM_ALL ON)
 endif()
