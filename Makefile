@@ -32,7 +32,9 @@ test-sanitize: deps
 	ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
 	  ctest --test-dir $(BUILD_ASAN) --output-on-failure -j $(CTEST_JOBS) -L "unit|sanitize"
 
-demo: build
+# The demo needs the one executable, not the tests: a new machine builds only that.
+demo: deps $(BUILD)/CMakeCache.txt
+	cmake --build $(BUILD) -j $(JOBS) --target canomap
 	@bash scripts/demo.sh $(BUILD)
 
 bench: build

@@ -10,7 +10,7 @@ BUILD=$(dirname "$(dirname "$CANOMAP")")
 
 "$CANOMAP" turtle -o "$OUT/turtle" --alpha 0.006 --texture-size 512 > /dev/null
 run_demo() {
-  OBJECT="$OUT/turtle/turtle.glb" PARTS="$OUT/turtle/parts.json" OUT="$OUT/demo" PYTHON="$PYTHON" DEMO_MINUTES=2 DEMO_VERTICES=1200 \
+  OBJECT="$OUT/turtle/turtle.glb" PARTS="$OUT/turtle/parts.json" OUT="$OUT/demo" PYTHON="$PYTHON" DEMO_MINUTES=1.5 DEMO_VERTICES=1200 \
     DEMO_RESOLUTION=160x120 DEMO_HELDOUT=3 DEMO_FIT_FLAGS="--input 160x120" bash "$SRC/scripts/demo.sh" "$BUILD"
 }
 run_demo > "$OUT/first.log" 2>&1 || { tail -30 "$OUT/first.log"; fail "the demo failed"; }
@@ -76,7 +76,7 @@ if OBJECT="$OUT/none.glb" OUT="$OUT/bad" bash "$SRC/scripts/demo.sh" "$BUILD" > 
 grep -q "OBJECT=.*no such file" "$OUT/bad.log" || fail "missing OBJECT: $(cat "$OUT/bad.log")"
 if "$CANOMAP" fit "$OUT/turtle/turtle.glb" -o "$FIT" --minutes 1.5 > "$OUT/bad2.log" 2>&1; then fail "fit into an existing fit passed"; fi
 grep -q "pass --resume" "$OUT/bad2.log" || fail "existing fit: $(cat "$OUT/bad2.log")"
-if "$CANOMAP" fit "$OUT/turtle/turtle.glb" -o "$FIT" --minutes 2 --vertices 1200 --resolution 160x120 --heldout 3 --parts "$OUT/turtle/parts.json" \
+if "$CANOMAP" fit "$OUT/turtle/turtle.glb" -o "$FIT" --minutes 1.5 --vertices 1200 --resolution 160x120 --heldout 3 --parts "$OUT/turtle/parts.json" \
     --grasp --input 160x120 --seed 4 --resume > "$OUT/bad3.log" 2>&1; then fail "a resume with another seed passed"; fi
 grep -q "fit.json: fit.seed" "$OUT/bad3.log" || fail "resume mismatch: $(cat "$OUT/bad3.log")"
 if "$CANOMAP" fit "$OUT/turtle/turtle.glb" -o "$OUT/fit-bad" --minutes 2 --input 7x5 > "$OUT/bad4.log" 2>&1; then fail "--input 7x5 passed"; fi
