@@ -128,6 +128,16 @@ add_test(NAME cli.demo COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/demo.sh $<TA
   ${CMAKE_BINARY_DIR}/test-scratch/demo)
 set_tests_properties(cli.demo PROPERTIES LABELS "cli;blender" TIMEOUT 900)
 
+# A clean clone (CI) has no CTest cost data and would start tests in the order above, the demo
+# last: the longest ones start first instead (seconds on 2 cores, ctest -j2, session 24).
+foreach(test_and_seconds cli.generate:115 cli.train:106 cli.demo:74 cli.resume:69 browser.parts_ui:58 cli.infer:56
+                         cli.parts:41 cli.bad_inputs:39 cli.grasp:30 cli.corrupt_inputs:22)
+  string(REPLACE ":" ";" pair ${test_and_seconds})
+  list(GET pair 0 test_name)
+  list(GET pair 1 seconds)
+  set_tests_properties(${test_name} PROPERTIES COST ${seconds})
+endforeach()
+
 # The sanitizer build runs only the unit and "sanitize" tests: it need not compile the others.
 if(CANOMAP_SANITIZE)
   set_target_properties(prepare_accuracy_tests prepare_corpus_tests generator_blender_tests objects_tests PROPERTIES EXCLUDE_FROM_ALL ON)

@@ -231,9 +231,7 @@ SimResult simulateBox(const BoxCase& b, bool handoff, const char* gripper = "rob
   const GripperProfile g = gripperProfile(gripper);
   GraspOptions opt;
   const GraspPlan plan = planGrasp(o, g, opt, handoff);
-  SimOptions so_opt;
-  so_opt.xml_out = "/tmp/ptest/box.xml";
-  return simulateGrasp(plan, so, g, so_opt);
+  return simulateGrasp(plan, so, g, SimOptions{});
 }
 
 TEST(Simulate, BoxGraspedAcrossItsNarrowSideIsLiftedAndHandedOff) {
