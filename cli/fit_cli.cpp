@@ -10,6 +10,7 @@
 #include "canomap/core/error.hpp"
 #include "canomap/core/files.hpp"
 #include "canomap/core/json_fields.hpp"
+#include "wxh.hpp"
 #include "canomap/generator/generate.hpp"
 #include "canomap/inference/infer.hpp"
 #include "canomap/parts/parts.hpp"
@@ -110,11 +111,9 @@ class FitState {
 };
 
 std::pair<int, int> parseResolution(const std::string& s, const std::string& flag) {
-  int w = 0, h = 0;
-  char x = 0;
-  if (std::sscanf(s.c_str(), "%d%c%d", &w, &x, &h) != 3 || (x != 'x' && x != 'X') || w < 16 || h < 16 || w > 16384 || h > 16384)
-    throw InputError(flag, "", "expected WxH (16..16384), got " + s);
-  return {w, h};
+  const auto wxh = parseWxH(s, 16, 16384);
+  if (!wxh) throw InputError(flag, "", "expected WxH (16..16384), got " + s);
+  return *wxh;
 }
 
 std::string pct(double x) {

@@ -15,6 +15,7 @@
 #include "canomap/core/progress.hpp"
 #include "canomap/core/version.hpp"
 #include "fit_cli.hpp"
+#include "wxh.hpp"
 #include "grasp_cli.hpp"
 #include "parts_cli.hpp"
 
@@ -107,12 +108,14 @@ int main(int argc, char** argv) {
   auto* generate = app.add_subcommand("generate", "Object bundles -> synthetic BOP dataset: C++ scene randomizer, headless Blender workers, Embree annotation");
   generate->add_option("OBJ", gen.objects, "Object bundles made by canomap prepare (obj_id 1, 2, ... in this order)")->required()->check(CLI::ExistingDirectory);
   generate->add_option("-o,--output", gen.output, "Dataset folder (BOP layout)")->required();
-  generate->add_option("--scene", gen.scene, "Scene: a name in scenes/ (tabletop, clutter-lowlight) or a scene JSON file")->capture_default_str();
+  generate->add_option("--scene", gen.scene, "Scene: a name in scenes/ (tabletop, varied, clutter-lowlight) or a scene JSON file")->capture_default_str();
   generate->add_option("-n,--frames", gen.frames, "Number of frames in the dataset")->check(CLI::Range(int64_t{1}, int64_t{100'000'000}))->capture_default_str();
   generate->add_option("--seed", gen.seed, "Dataset seed: frame f is drawn from (seed, f) alone")->capture_default_str();
   generate->add_option("--workers", gen.workers, "Blender processes (0: one per 2 cores)")->check(CLI::NonNegativeNumber)->capture_default_str();
   generate->add_option("--resolution", gen_resolution, "WxH, overriding the scene's (K is rescaled)");
   generate->add_option("--samples", gen_samples, "Cycles samples per pixel, overriding the scene's")->check(CLI::Range(1, 65536));
+  std::vector<double> gen_distance;
+  generate->add_option("--camera-distance", gen_distance, "MIN,MAX camera distance in metres, overriding the scene's (a distance sweep)")->expected(2)->delimiter(',');
   generate->add_option("--split", gen_split, "Split folder name, overriding the scene's (train_pbr)");
   std::string gen_image_format, gen_deformed_split;
   generate->add_option("--deformed-split", gen_deformed_split, "Put frames with a deformed target in this split (e.g. train_pbr_deformed), so that rigid-only consumers can leave them out");
@@ -184,6 +187,10 @@ int main(int argc, char** argv) {
   train->add_option("--sigma-g", tr.sigma_g_fraction, "Geodesic temperature, as a fraction of the object's diameter")->check(CLI::PositiveNumber)->capture_default_str();
   train->add_option("--flip", tr.flip_probability, "Probability of a horizontal flip (through the symmetry map; 0 for asymmetric objects)")->check(CLI::Range(0.0, 1.0))->capture_default_str();
   train->add_option("--flip-max-residual", tr.flip_max_residual, "No flips for objects whose mirror residual (nearest vertex to each reflected vertex) exceeds this fraction of the diameter")->check(CLI::Range(0.0, 1.0))->capture_default_str();
+  train->add_option("--scale-min", tr.scale_min, "Whole-image samples: smallest scale factor (log-uniform up to --scale-max)")->check(CLI::Range(0.05, 1.0))->capture_default_str();
+  train->add_option("--scale-max", tr.scale_max, "Whole-image samples: largest scale factor")->check(CLI::Range(1.0, 4.0))->capture_default_str();
+  train->add_option("--crop-probability", tr.crop_probability, "Share of samples that are instance crops (0: none; inference then runs one pass)")->check(CLI::Range(0.0, 1.0))->capture_default_str();
+  train->add_flag("!--no-camera-augment", tr.camera_augment, "No exposure, gamma, white balance or JPEG augmentation");
   train->add_option("--stop-after", tr.stop_after, "Stop (with a checkpoint) after this many steps of this invocation: training in slices")->check(CLI::PositiveNumber);
   train->add_flag("--resume", tr.resume, "Continue the run in the output folder exactly where it stopped");
   train->add_flag("-q,--quiet", tr.quiet, "No progress output");
@@ -211,6 +218,7 @@ int main(int argc, char** argv) {
     c->add_option("--max-correspondences", p.max_correspondences, "Sample a larger instance on a coarser grid (0: every sampled pixel)")
         ->check(CLI::NonNegativeNumber)->capture_default_str();
     c->add_option("--centre-threshold", p.centre_threshold, "Instance centre heatmap threshold")->check(CLI::Range(0.01, 0.99))->capture_default_str();
+    c->add_flag("!--no-crops", p.instance_crops, "Models trained on instance crops: decode every instance from the whole image's maps, without the second pass on its crop");
     c->add_option("--min-pixels", p.min_pixels, "Drop instances with fewer mask pixels")->check(CLI::Range(1, 100000000))->capture_default_str();
     c->add_option("--seed", p.seed, "RANSAC seed")->capture_default_str();
   };
@@ -236,7 +244,8 @@ int main(int argc, char** argv) {
   bool ev_fast = false;
   auto* eval = app.add_subcommand("eval", "Model + held-out dataset -> segmentation, correspondence, object and part pose accuracy (report.md)");
   eval->add_option("MODEL", ev.model, "Model file (.cmap)")->required();
-  eval->add_option("DATA", ev.data, "Dataset made by canomap generate (with its ground truth)")->required()->check(CLI::ExistingDirectory);
+  std::vector<std::filesystem::path> ev_data;
+  eval->add_option("DATA", ev_data, "Datasets made by canomap generate (with their ground truth); with several, a report each and a table of all (datasets.md)")->required()->check(CLI::ExistingDirectory);
   eval->add_option("-o,--output", ev.output, "Report folder: report.md, frames.csv, PNG plots")->required();
   eval->add_option("--split", ev.split, "Split folder (default: the dataset's)");
   std::vector<std::string> ev_bundles;
@@ -290,15 +299,14 @@ int main(int argc, char** argv) {
     }
     if (*generate) {
       if (!gen_resolution.empty()) {
-        int w = 0, h = 0;
-        char x = 0;
-        if (std::sscanf(gen_resolution.c_str(), "%d%c%d", &w, &x, &h) != 3 || (x != 'x' && x != 'X') || w < 8 || h < 8 || w > 16384 || h > 16384) {
+        gen.resolution = canomap::cli::parseWxH(gen_resolution, 8, 16384);
+        if (!gen.resolution) {
           std::fprintf(stderr, "canomap: error: --resolution: expected WxH (8..16384), got %s (see canomap --help)\n", gen_resolution.c_str());
           return 2;
         }
-        gen.resolution = std::make_pair(w, h);
       }
       if (gen_samples > 0) gen.samples = gen_samples;
+      if (!gen_distance.empty()) gen.camera_distance = std::make_pair(gen_distance[0], gen_distance[1]);
       gen.max_seconds = 60.0 * gen_minutes;
       if (!gen_split.empty()) gen.split = gen_split;
       if (!gen_image_format.empty()) gen.image_format = gen_image_format;
@@ -326,13 +334,13 @@ int main(int argc, char** argv) {
     }
     if (*train) {
       if (!tr_input.empty()) {
-        int w = 0, h = 0;
-        char x = 0;
-        if (std::sscanf(tr_input.c_str(), "%d%c%d", &w, &x, &h) != 3 || (x != 'x' && x != 'X')) {
+        // Any size parses; the trainer names the sizes it cannot take (multiples of 8).
+        const auto input = canomap::cli::parseWxH(tr_input, 1, 1 << 20);
+        if (!input) {
           std::fprintf(stderr, "canomap: error: --input: expected WxH, got %s (see canomap --help)\n", tr_input.c_str());
           return 2;
         }
-        tr.input_width = w, tr.input_height = h;
+        std::tie(tr.input_width, tr.input_height) = *input;
       }
       const canomap::TrainReport r = canomap::trainModel(tr);
       std::printf("trained %lld steps into %s: %.1f images/s (%.1f s waiting for data), final loss %.4f", (long long)r.steps_done, tr.run_dir.c_str(),
@@ -358,6 +366,14 @@ int main(int argc, char** argv) {
     if (*eval) {
       if (ev_fast) ev.paper = ev.rgb_only = ev.no_icp = false;
       ev.bundles = canomap::parseBundleLocations(ev_bundles);
+      if (ev_data.size() > 1) {
+        for (const canomap::EvalReport& r : canomap::runEvalAcross(ev, ev_data))
+          std::printf("evaluated %d images, %d targets: M1 %.1f%%, mean mask IoU %.3f, median geodesic error %.3f, ADD-S 0.1d rigid %.1f%% deformed %.1f%%\n", r.images,
+                      r.instances, 100 * r.m1, r.mean_iou, r.median_geodesic_error, 100 * r.adds_rigid, 100 * r.adds_deformed);
+        std::printf("table: %s\n", (ev.output / "datasets.md").c_str());
+        return 0;
+      }
+      ev.data = ev_data.front();
       const canomap::EvalReport r = canomap::runEval(ev);
       std::printf("evaluated %d images, %d targets: M1 %.1f%%, ADD-S 0.1d rigid %.1f%% deformed %.1f%%, MSSD %.3f, MSPD %.3f; report %s\n", r.images,
                   r.instances, 100 * r.m1, 100 * r.adds_rigid, 100 * r.adds_deformed, r.mssd, r.mspd, (ev.output / "report.md").c_str());

@@ -72,6 +72,7 @@ json settingsOf(const SceneConfig& scene, uint64_t seed, const GenerateOptions& 
           {"depth_scale", o.annotate.depth_scale_mm}, {"keypoints", o.annotate.keypoints}};
   if (scene.image_format == "jpg") settings["jpeg_quality"] = scene.jpeg_quality;
   if (o.deformed_split) settings["deformed_split"] = *o.deformed_split;
+  if (o.camera_distance) settings["camera_distance_m"] = {o.camera_distance->first, o.camera_distance->second};
   return settings;
 }
 
@@ -134,6 +135,11 @@ GenerateReport generateDataset(const GenerateOptions& o) {
   SceneConfig scene = loadSceneConfig(o.scene, defaultScenesDir());
   if (o.resolution) scene.camera = scene.camera.resized(o.resolution->first, o.resolution->second);
   if (o.samples) scene.samples = *o.samples;
+  if (o.camera_distance) {
+    const auto [near, far] = *o.camera_distance;
+    if (!(near >= 0.05 && near <= far && far <= 100)) throw InputError("", "--camera-distance", "expected MIN,MAX metres with 0.05 <= MIN <= MAX <= 100");
+    scene.camera_distance = {near, far};
+  }
   if (o.split) scene.split = *o.split;
   if (o.image_format) scene.image_format = *o.image_format;
   if (o.deformed_split && (o.deformed_split->empty() || *o.deformed_split == scene.split || o.deformed_split->find('/') != std::string::npos))

@@ -253,6 +253,10 @@ FrameSpec Randomizer::drawOnce(int64_t frame, uint64_t seed) const {
   const double dist = rng.uniform(scene_.camera_distance), el = rng.uniform(scene_.camera_elevation), az = rng.uniform(scene_.camera_azimuth);
   const Eigen::Vector3d eye = target + dist * Eigen::Vector3d(std::cos(el) * std::cos(az), std::cos(el) * std::sin(az), std::sin(el));
   s.T_world_cam = lookAt(eye, target, Eigen::Vector3d::UnitZ(), rng.uniform(scene_.camera_roll));
+  if (scene_.focal_scale != Interval{1.0, 1.0}) {  // a zoom lens: drawn only when the scene asks (older scenes draw the same frames)
+    const double f = rng.uniform(scene_.focal_scale);
+    s.camera.fx *= f, s.camera.fy *= f;
+  }
 
   // Lights around the table centre.
   const int lights = rng.integer(scene_.light_count);

@@ -98,6 +98,7 @@ SceneConfig loadSceneConfig(const std::string& name_or_path, const fs::path& sce
     s.camera_azimuth = degrees(c, "azimuth_deg", s.camera_azimuth, -720, 720);
     s.camera_roll = degrees(c, "roll_deg", s.camera_roll, -180, 180);
     s.look_at_jitter = c.number("look_at_jitter_m", s.look_at_jitter, 0, 10);
+    s.focal_scale = c.range("focal_scale", s.focal_scale, 0.05, 20);
     c.finish();
   }
   {

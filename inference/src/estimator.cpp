@@ -161,6 +161,78 @@ std::vector<InstanceResult> decodeInstances(const OutputMaps& maps, int width, i
   return out;
 }
 
+std::vector<InstanceView> instanceBoxes(const OutputMaps& whole, int width, int height, const PoseOptions& o) {
+  std::vector<InstanceView> boxes;
+  const InputTransform& t = whole.transform();
+  const int C = whole.objects();
+  for (int obj = 0; obj < C; ++obj) {
+    const std::vector<Peak> peaks = centrePeaks(whole, obj, o.centre_threshold);
+    for (const Peak& p : peaks) boxes.push_back({obj, p.u, p.v, p.w, p.h, whole});
+    if (!peaks.empty()) continue;
+    // No peak: the box of the map cells classed as the object, if they make an instance.
+    int i0 = whole.width(), i1 = -1, j0 = whole.height(), j1 = -1, cells = 0;
+    for (int j = 0; j < whole.height(); ++j)
+      for (int i = 0; i < whole.width(); ++i) {
+        int best = 0;
+        for (int c = 1; c <= C; ++c)
+          if (whole.at(c, j, i) > whole.at(best, j, i)) best = c;
+        if (best != obj + 1) continue;
+        ++cells, i0 = std::min(i0, i), i1 = std::max(i1, i), j0 = std::min(j0, j), j1 = std::max(j1, j);
+      }
+    const double cell_pixels = 16 / (t.scale * t.scale);  // image pixels per map cell
+    if (cells * cell_pixels < o.min_pixels) continue;
+    const double x0 = t.u(i0 * 4 - 0.5), x1 = t.u(i1 * 4 + 3.5), y0 = t.v(j0 * 4 - 0.5), y1 = t.v(j1 * 4 + 3.5);
+    boxes.push_back({obj, (x0 + x1) / 2, (y0 + y1) / 2, x1 - x0, y1 - y0, whole});
+  }
+  (void)width, (void)height;
+  return boxes;
+}
+
+InstanceResult decodeView(const InstanceView& view, int width, int height, const PoseOptions& o) {
+  InstanceResult inst;
+  inst.object = view.object;
+  const OutputMaps& maps = view.maps;
+  const InputTransform& t = maps.transform();
+  const int C = maps.objects();
+  // The image pixels whose centres the crop covers.
+  const int u0 = std::max(0, int(std::ceil(t.u(-0.5)))), u1 = std::min(width - 1, int(std::floor(t.u(maps.inputWidth() - 0.5))));
+  const int v0 = std::max(0, int(std::ceil(t.v(-0.5)))), v1 = std::min(height - 1, int(std::floor(t.v(maps.inputHeight() - 0.5))));
+  if (u1 < u0 || v1 < v0) return inst;
+  // The crop's own peaks of the object: other instances in the crop keep their pixels.
+  const std::vector<Peak> peaks = centrePeaks(maps, view.object, o.centre_threshold);
+  size_t own = 0;
+  double nearest = 1e300;
+  for (size_t k = 0; k < peaks.size(); ++k) {
+    const double d = std::hypot(peaks[k].u - view.u, peaks[k].v - view.v);
+    if (d < nearest) nearest = d, own = k;
+  }
+  const int step = o.pixel_step > 0 ? o.pixel_step : std::max(1, int(std::lround(1.0 / t.scale)));
+  std::vector<float> logits(size_t(C) + 1);
+  for (int v = v0; v <= v1; ++v)
+    for (int u = u0; u <= u1; ++u) {
+      maps.sample(u, v, 0, C + 1, logits.data());
+      if (std::max_element(logits.begin(), logits.end()) - logits.begin() != view.object + 1) continue;
+      if (peaks.size() > 1) {
+        size_t best = 0;
+        double best_d = 1e300;
+        for (size_t k = 0; k < peaks.size(); ++k) {
+          const double du = (u - peaks[k].u) / peaks[k].w, dv = (v - peaks[k].v) / peaks[k].h, d = du * du + dv * dv;
+          if (d < best_d) best_d = d, best = k;
+        }
+        if (best != own) continue;
+      }
+      if (inst.mask.empty()) inst.mask.assign(size_t(width) * height, 0);
+      inst.mask[size_t(v) * width + u] = 1;
+      ++inst.mask_pixels;
+      if (u % step == 0 && v % step == 0) inst.pixels.emplace_back(u, v);
+    }
+  if (o.max_correspondences > 0 && int64_t(inst.pixels.size()) > o.max_correspondences) {
+    const int coarse = step * int(std::ceil(std::sqrt(double(inst.pixels.size()) / double(o.max_correspondences))));
+    std::erase_if(inst.pixels, [&](const Eigen::Vector2i& p) { return p.x() % coarse != 0 || p.y() % coarse != 0; });
+  }
+  return inst;
+}
+
 Estimator::Estimator(const fs::path& cmap, const fs::path& onnx, const fs::path& parts_file) : model_(readModelFile(cmap)) {
   // An ONNX model file carries the network too: OpenCV DNN runs it, libtorch is not used.
   const fs::path graph = !onnx.empty() ? onnx : cmap.extension() == ".onnx" ? cmap : fs::path();
@@ -179,22 +251,32 @@ Estimator::Estimator(const fs::path& cmap, const fs::path& onnx, const fs::path&
 
 FrameResult Estimator::run(const Frame& frame, const PoseOptions& o) const {
   double network_ms = 0;
-  const OutputMaps maps = predict(frame, &network_ms);
-  FrameResult result = solve(frame, maps, o);
+  const Prediction prediction = predict(frame, o, &network_ms);
+  FrameResult result = solve(frame, prediction, o);
   result.network_ms = network_ms;
   return result;
 }
 
-OutputMaps Estimator::predict(const Frame& frame, double* ms) const {
+Prediction Estimator::predict(const Frame& frame, const PoseOptions& o, double* ms) const {
   const auto t0 = std::chrono::steady_clock::now();
-  InputTransform transform;
-  const std::vector<float> input = networkInput(frame.bgr, model_, &transform);
-  OutputMaps maps(network_->run(input), model_, transform);
+  const InputTransform whole_view = wholeImageView(frame.bgr, model_);
+  Prediction p{OutputMaps(network_->run(networkInput(frame.bgr, model_, whole_view)), model_, whole_view), {}};
+  if (model_.crop_extent > 0 && o.instance_crops) {
+    for (InstanceView& box : instanceBoxes(p.whole, frame.bgr.cols, frame.bgr.rows, o)) {
+      // At most 8x the whole image's scale: a box of a few pixels is a false peak, not an object.
+      const int W = model_.input_width, H = model_.input_height;
+      ViewTransform view = cropView(box.u, box.v, box.w, box.h, model_.crop_extent, W, H);
+      const double max_scale = 8 * whole_view.scale;
+      if (view.scale > max_scale) view = {max_scale, (W - 1) / 2.0 - box.u * max_scale, (H - 1) / 2.0 - box.v * max_scale};
+      box.maps = OutputMaps(network_->run(networkInput(frame.bgr, model_, view)), model_, view);
+      p.views.push_back(std::move(box));
+    }
+  }
   if (ms) *ms = msSince(t0);
-  return maps;
+  return p;
 }
 
-FrameResult Estimator::solve(const Frame& frame, const OutputMaps& maps, const PoseOptions& o) const {
+FrameResult Estimator::solve(const Frame& frame, const Prediction& prediction, const PoseOptions& o) const {
   FrameResult result;
   const int width = frame.bgr.cols, height = frame.bgr.rows;
   const bool have_depth = o.use_depth && !frame.depth_m.pixels.empty();
@@ -203,12 +285,37 @@ FrameResult Estimator::solve(const Frame& frame, const OutputMaps& maps, const P
                 std::to_string(width) + "x" + std::to_string(height));
   auto t0 = std::chrono::steady_clock::now();
 
-  result.instances = decodeInstances(maps, width, height, o);
+  if (prediction.views.empty()) {
+    result.instances = decodeInstances(prediction.whole, width, height, o);
+  } else {
+    // One instance per view; a view whose instance another view already holds (two peaks on one
+    // object, mask IoU > 0.5 with a larger instance) is dropped.
+    std::vector<InstanceResult> found;
+    for (size_t k = 0; k < prediction.views.size(); ++k) {
+      InstanceResult inst = decodeView(prediction.views[k], width, height, o);
+      if (inst.mask_pixels < o.min_pixels || inst.pixels.size() < 3) continue;
+      inst.view = int(k);
+      found.push_back(std::move(inst));
+    }
+    std::sort(found.begin(), found.end(), [](const InstanceResult& a, const InstanceResult& b) { return a.mask_pixels > b.mask_pixels; });
+    for (InstanceResult& inst : found) {
+      bool duplicate = false;
+      for (const InstanceResult& kept : result.instances) {
+        if (kept.object != inst.object) continue;
+        int64_t both = 0;
+        for (size_t i = 0; i < inst.mask.size(); ++i) both += inst.mask[i] & kept.mask[i];
+        duplicate = duplicate || both > 0.5 * double(inst.mask_pixels + kept.mask_pixels - both);
+      }
+      if (!duplicate) result.instances.push_back(std::move(inst));
+    }
+  }
   result.decode_ms = msSince(t0);
   const int D = model_.embedding_dim;
 
   for (InstanceResult& inst : result.instances) {
     const ModelObject& object = model_.objects[size_t(inst.object)];
+    const OutputMaps& maps = inst.view >= 0 ? prediction.views[size_t(inst.view)].maps : prediction.whole;
+    inst.view_scale = maps.transform().scale;
     // Step 1: the top-K vertices of every sampled pixel's unit embedding.
     t0 = std::chrono::steady_clock::now();
     const int64_t P = int64_t(inst.pixels.size());

@@ -60,6 +60,8 @@ struct InstanceResult {
   std::vector<Eigen::Vector2i> pixels;
   std::vector<int32_t> pixel_vertex;
   std::vector<PartResult> parts;
+  int view = -1;  // the Prediction::views entry its mask and canonical map came from (-1: the whole image)
+  double view_scale = 0;  // network input pixels per image pixel of that view
 };
 
 struct FrameResult {
@@ -71,15 +73,35 @@ struct FrameResult {
 // pixel, instances of an object at its centre heatmap's peaks, the sampled pixels of each.
 std::vector<InstanceResult> decodeInstances(const OutputMaps& maps, int width, int height, const PoseOptions& options);
 
+// One instance seen through its own crop (a model trained on crops): the whole image's maps
+// found its box, and the network's maps of the crop give its mask and canonical map.
+struct InstanceView {
+  int object = 0;
+  double u = 0, v = 0, w = 0, h = 0;  // the box it was cropped around (image pixels, centre and size)
+  OutputMaps maps;
+};
+struct Prediction {
+  OutputMaps whole;
+  std::vector<InstanceView> views;  // empty: one pass (instances decoded from `whole`)
+};
+// The boxes inference crops around: per object, its centre peaks in the whole image's maps (or,
+// with none, the extent of its pixels).
+std::vector<InstanceView> instanceBoxes(const OutputMaps& whole, int width, int height, const PoseOptions& options);
+// The instance of a view: the pixels of the crop its maps class as the object and assign to the
+// peak nearest the crop's centre; the mask is sampled at every image pixel the crop covers.
+// Empty (mask_pixels 0) when the crop shows none.
+InstanceResult decodeView(const InstanceView& view, int width, int height, const PoseOptions& options);
+
 class Estimator {
  public:
   // `onnx` empty: the network runs on libtorch from the model file.
   Estimator(const std::filesystem::path& cmap, const std::filesystem::path& onnx, const std::filesystem::path& parts);
   FrameResult run(const Frame& frame, const PoseOptions& options) const;  // predict, then solve
-  // The network's maps for a frame (*ms: its time), and the instances and poses from them: eval
-  // solves one prediction with several PoseOptions.
-  OutputMaps predict(const Frame& frame, double* ms = nullptr) const;
-  FrameResult solve(const Frame& frame, const OutputMaps& maps, const PoseOptions& options) const;
+  // The network's maps for a frame (*ms: its time): the whole image, then, for a model trained on
+  // crops (unless options.instance_crops is off), each instance's crop. Then the instances and
+  // poses from them: eval solves one prediction with several PoseOptions.
+  Prediction predict(const Frame& frame, const PoseOptions& options, double* ms = nullptr) const;
+  FrameResult solve(const Frame& frame, const Prediction& prediction, const PoseOptions& options) const;
   const ModelFile& model() const { return model_; }
   const std::vector<std::vector<Part>>& parts() const { return parts_; }
   void setParts(std::vector<std::vector<Part>> parts) { parts_ = std::move(parts); }

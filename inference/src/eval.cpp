@@ -250,7 +250,7 @@ EvalReport runEval(const EvalOptions& o) {
       const FrameScene gt_scene = buildFrameScene(scene, spec, models, 1);
       const Frame frame = loadFrame(ref);
       double net_ms = 0;
-      const OutputMaps maps = est.predict(frame, &net_ms);
+      const Prediction maps = est.predict(frame, o.pose, &net_ms);
       network_ms += net_ms;
       std::vector<FrameResult> results;
       for (const Variant& v : variants) results.push_back(est.solve(frame, maps, v.options));
@@ -431,6 +431,12 @@ EvalReport runEval(const EvalOptions& o) {
   report.m1 = double(std::count_if(ious.begin(), ious.end(), [](double x) { return x >= 0.5; })) / double(ious.size());
   report.mean_iou = std::accumulate(ious.begin(), ious.end(), 0.0) / double(ious.size());
   report.median_geodesic_error = corr.empty() ? -1 : median(corr);
+  {
+    std::vector<double> px;
+    for (const auto& t : scores) px.push_back(t.px_visib);
+    report.median_visible_pixels = px.empty() ? 0 : median(px);
+    report.image_width = image_width;
+  }
   md << "## Segmentation (M1) and correspondences\n\n";
   md << "| targets | M1: IoU >= 0.5 | mean IoU | median IoU | median geodesic error / diameter (per target) | mean GPS |\n|---|---|---|---|---|---|\n";
   md << "| " << scores.size() << " | " << pct(report.m1) << " | " << num(std::accumulate(ious.begin(), ious.end(), 0.0) / ious.size(), "%.3f") << " | "
@@ -629,6 +635,48 @@ EvalReport runEval(const EvalOptions& o) {
     }
   writeFileAtomic(o.output / "frames.csv", csv.str());
   return report;
+}
+
+std::vector<EvalReport> runEvalAcross(const EvalOptions& o, const std::vector<fs::path>& datasets) {
+  // Each dataset's report in its own folder, named as the dataset's folder (numbered when two
+  // share a name), then the table of all of them.
+  std::vector<std::string> names;
+  for (const fs::path& d : datasets) {
+    std::string name = fs::absolute(d).lexically_normal().filename().string();
+    if (name.empty()) name = fs::absolute(d).lexically_normal().parent_path().filename().string();
+    const std::string base = name;
+    for (int k = 2; std::find(names.begin(), names.end(), name) != names.end(); ++k) name = base + "-" + std::to_string(k);
+    names.push_back(name);
+  }
+  std::vector<EvalReport> reports;
+  for (size_t i = 0; i < datasets.size(); ++i) {
+    EvalOptions one = o;
+    one.data = datasets[i];
+    one.output = o.output / names[i];
+    if (!o.quiet) std::fprintf(stderr, "eval %zu/%zu: %s\n", i + 1, datasets.size(), datasets[i].c_str());
+    reports.push_back(runEval(one));
+  }
+  const EvalReport& first = reports.front();
+  std::ostringstream md, csv;
+  md << "# canomap eval across datasets\n\n- model: `" << o.model.string() << "`\n- ratio: each dataset's median geodesic error over the first's ("
+     << names.front() << ")\n- object size: the targets' median visible pixels, and as a share of the image width (the square root of the pixels over the width)\n\n";
+  md << "| dataset | targets | object size | M1 | mean mask IoU | median geodesic error / diameter | ratio | ADD-S 0.1d rigid | ADD-S 0.1d deformed | MSSD AR | MSPD AR |\n"
+        "|---|---|---|---|---|---|---|---|---|---|---|\n";
+  csv << "dataset,targets,median_visible_pixels,m1,mean_iou,median_geodesic_error,ratio,adds_rigid,adds_deformed,mssd,mspd\n";
+  for (size_t i = 0; i < reports.size(); ++i) {
+    const EvalReport& r = reports[i];
+    const double ratio = first.median_geodesic_error > 0 && r.median_geodesic_error >= 0 ? r.median_geodesic_error / first.median_geodesic_error : NAN;
+    const double side = r.image_width > 0 ? std::sqrt(r.median_visible_pixels) / r.image_width : NAN;
+    md << "| [" << names[i] << "](" << names[i] << "/report.md) | " << r.instances << " | " << num(r.median_visible_pixels, "%.0f") << " px ("
+       << pct(side) << ") | " << pct(r.m1) << " | " << num(r.mean_iou, "%.3f") << " | " << num(r.median_geodesic_error < 0 ? NAN : r.median_geodesic_error, "%.3f")
+       << " | " << num(ratio, "%.2f") << "x | " << pct(r.adds_rigid) << " | " << pct(r.adds_deformed) << " | " << num(r.mssd, "%.3f") << " | "
+       << num(r.mspd, "%.3f") << " |\n";
+    csv << names[i] << "," << r.instances << "," << r.median_visible_pixels << "," << r.m1 << "," << r.mean_iou << "," << r.median_geodesic_error << ","
+        << ratio << "," << r.adds_rigid << "," << r.adds_deformed << "," << r.mssd << "," << r.mspd << "\n";
+  }
+  writeFileAtomic(o.output / "datasets.md", md.str());
+  writeFileAtomic(o.output / "datasets.csv", csv.str());
+  return reports;
 }
 
 }  // namespace canomap

@@ -78,6 +78,7 @@ json frameJson(const FrameRef& ref, const Frame& frame, const FrameResult& r, co
                          {"object_name", est.model().objects[size_t(inst.object)].name},
                          {"mask_pixels", inst.mask_pixels},
                          {"bbox", {x0, y0, x1 - x0 + 1, y1 - y0 + 1}},
+                         {"view", {{"crop", inst.view >= 0}, {"scale", inst.view_scale}}},
                          {"object", object},
                          {"parts", parts}});
   }

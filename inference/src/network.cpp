@@ -12,9 +12,6 @@ namespace canomap::inference {
 
 namespace {
 
-// ImageNet's statistics, as the trainer normalizes (trainer/src/dataset.hpp).
-constexpr float kMean[3] = {0.485f, 0.456f, 0.406f}, kStd[3] = {0.229f, 0.224f, 0.225f};
-
 class TorchBackend : public Network {
  public:
   explicit TorchBackend(const ModelFile& m) : net_(m) {}
@@ -70,22 +67,20 @@ std::unique_ptr<Network> openOnnxNetwork(const std::filesystem::path& onnx, cons
   return std::make_unique<OnnxBackend>(onnx, model);
 }
 
-std::vector<float> networkInput(const cv::Mat& bgr, const ModelFile& model, InputTransform* t) {
+InputTransform wholeImageView(const cv::Mat& bgr, const ModelFile& model) { return fitView(bgr.cols, bgr.rows, model.input_width, model.input_height); }
+
+std::vector<float> networkInput(const cv::Mat& bgr, const ModelFile& model, const InputTransform& t) {
   const int W = model.input_width, H = model.input_height;
-  const double s = std::min(double(W) / bgr.cols, double(H) / bgr.rows);
-  t->scale = s;
-  t->tx = (W - bgr.cols * s) / 2;
-  t->ty = (H - bgr.rows * s) / 2;
-  // The same warp as the trainer's unaugmented samples (scale to fit, centred, reflected border).
-  const cv::Mat M = (cv::Mat_<double>(2, 3) << s, 0, t->tx, 0, s, t->ty);
+  // The trainer's warp (trainer/src/dataset.cpp): bilinear, the mean colour outside the image.
+  const cv::Mat M = (cv::Mat_<double>(2, 3) << t.scale, 0, t.tx, 0, t.scale, t.ty);
   cv::Mat warped, rgb;
-  cv::warpAffine(bgr, warped, M, cv::Size(W, H), cv::INTER_LINEAR, cv::BORDER_REFLECT101);
+  cv::warpAffine(bgr, warped, M, cv::Size(W, H), cv::INTER_LINEAR, cv::BORDER_CONSTANT, cv::Scalar(kPadBgr[0], kPadBgr[1], kPadBgr[2]));
   cv::cvtColor(warped, rgb, cv::COLOR_BGR2RGB);
   std::vector<float> input(size_t(3) * W * H);
   for (int y = 0; y < H; ++y) {
     const cv::Vec3b* row = rgb.ptr<cv::Vec3b>(y);
     for (int x = 0; x < W; ++x)
-      for (int c = 0; c < 3; ++c) input[(size_t(c) * H + y) * W + x] = (row[x][c] / 255.f - kMean[c]) / kStd[c];
+      for (int c = 0; c < 3; ++c) input[(size_t(c) * H + y) * W + x] = (row[x][c] / 255.f - kImageMean[c]) / kImageStd[c];
   }
   return input;
 }

@@ -7,16 +7,22 @@
 #include <opencv2/core.hpp>
 #include <vector>
 
+#include "canomap/trainer/input_view.hpp"
 #include "canomap/trainer/model_file.hpp"
 
 namespace canomap::inference {
 
-// Image -> network input: scaled to fit the input size, centred (as validation samples are).
+// Image -> network input: the whole image scaled to fit the input and centred (as validation
+// samples are), or one instance's crop (cropView).
 struct InputTransform {
   double scale = 1, tx = 0, ty = 0;
-  // Image pixel centre -> input pixel centre coordinates.
+  InputTransform() = default;
+  InputTransform(const ViewTransform& v) : scale(v.scale), tx(v.tx), ty(v.ty) {}
+  // Image pixel centre -> input pixel centre coordinates, and back.
   double x(double u) const { return scale * u + tx; }
   double y(double v) const { return scale * v + ty; }
+  double u(double x) const { return (x - tx) / scale; }
+  double v(double y) const { return (y - ty) / scale; }
 };
 
 class Network {
@@ -56,7 +62,10 @@ class OutputMaps {
   InputTransform t_;
 };
 
-// BGR 8-bit image -> network input and the transform used.
-std::vector<float> networkInput(const cv::Mat& bgr, const ModelFile& model, InputTransform* transform);
+// BGR 8-bit image -> network input through `view` (input pixels outside the image get the
+// mean colour, as in training).
+std::vector<float> networkInput(const cv::Mat& bgr, const ModelFile& model, const InputTransform& view);
+// The whole image, scaled to fit.
+InputTransform wholeImageView(const cv::Mat& bgr, const ModelFile& model);
 
 }  // namespace canomap::inference

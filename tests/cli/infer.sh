@@ -152,6 +152,41 @@ assert checked >= 1
 print(f"eval: ADD-S and MSSD of {checked} targets equal bop_toolkit's adi and mssd on infer's poses")
 PY
 
+# Across datasets (issue 19): held-out frames with the camera 1.0-1.1 m away (generate's
+# --camera-distance), then one eval of both: a report each and datasets.md/.csv, whose rows
+# agree with each report's frames.csv.
+"$CANOMAP" generate duck -o held_far -n 4 --resolution 160x120 --samples 4 --seed 9 --camera-distance 1.0,1.1 -q > /dev/null
+"$PYTHON" - <<'PY'
+import json, numpy as np
+s = json.load(open("held_far/canomap/objects.json"))
+assert s["settings"]["camera_distance_m"] == [1.0, 1.1], s["settings"]
+gt = json.load(open("held_far/train_pbr/000000/scene_gt.json"))
+# The camera looks at the first target's centre of mass (+- 3 cm per axis) from 1.0-1.1 m.
+d = [np.linalg.norm(g[0]["cam_t_m2c"]) / 1000 for g in gt.values()]
+assert all(0.9 < x < 1.2 for x in d), d
+print(f"generate --camera-distance: target distances {min(d):.3f}..{max(d):.3f} m")
+PY
+"$CANOMAP" eval duck.cmap held held_far -o across --default-only --quiet > across.log || fail "eval across datasets: $(cat across.log)"
+for f in datasets.md datasets.csv held/report.md held_far/report.md held_far/frames.csv; do [ -s across/$f ] || fail "eval across datasets wrote no $f"; done
+"$PYTHON" - <<'PY'
+import csv, numpy as np
+rows = list(csv.DictReader(open("across/datasets.csv")))
+assert [r["dataset"] for r in rows] == ["held", "held_far"], rows
+assert abs(float(rows[0]["ratio"]) - 1) < 1e-9 or rows[0]["ratio"] == "nan", rows[0]
+for r in rows:
+    frames = list(csv.DictReader(open(f"across/{r['dataset']}/frames.csv")))
+    iou = np.mean([float(f["iou"]) for f in frames])
+    px = np.median([float(f["px_visib"]) for f in frames])
+    assert int(r["targets"]) == len(frames) and abs(float(r["mean_iou"]) - iou) < 1e-6, (r, iou)
+    assert abs(float(r["median_visible_pixels"]) - px) <= 0.5 * px, (r, px)
+near, far = (float(r["median_visible_pixels"]) for r in rows)
+assert far < near, "the far camera sees the duck smaller"
+print(f"eval across datasets: rows agree with frames.csv; the duck covers {near:.0f} px near, {far:.0f} px at 1 m")
+PY
+# The model trained on crops (train's default): --no-crops decodes from the whole image alone.
+"$CANOMAP" infer duck.cmap $SPLIT -o inf_whole --no-crops --quiet > inf_whole.log || fail "infer --no-crops: $(cat inf_whole.log)"
+[ -s inf_whole/results.csv ] || fail "infer --no-crops wrote no results.csv"
+
 # Bad inputs: one clear line naming the file, a non-zero exit, nothing written.
 IMG=$SPLIT/000000/rgb/000000.jpg DEPTH=$SPLIT/000000/depth/000000.png CAM=$SPLIT/000000/scene_camera.json
 expect_error() {  # expect_error WHAT PATTERN -- command...
@@ -175,7 +210,8 @@ head -c 100000 duck.cmap > truncated.cmap
 expect_error "a truncated model" "truncated.cmap" -- "$CANOMAP" infer truncated.cmap $IMG --intrinsics $CAM -o bad5
 expect_error "a foreign model" "checkpoint.pt.*canomap_config" -- "$CANOMAP" infer run/checkpoint.pt $IMG --intrinsics $CAM -o bad6
 expect_error "parts out of range" "bad_parts.json.*parts\[0\].vertices" -- "$CANOMAP" infer duck.cmap $IMG --intrinsics $CAM --parts bad_parts.json -o bad7
-for d in bad1 bad2 bad3 bad4 bad5 bad6 bad7; do [ ! -e $d ] || [ -z "$(ls -A $d)" ] || fail "$d: a failed run left files"; done
+expect_error "a reversed distance range" "camera-distance" -- "$CANOMAP" generate duck -o bad8 -n 1 --camera-distance 1.1,1.0
+for d in bad1 bad2 bad3 bad4 bad5 bad6 bad7 bad8; do [ ! -e $d ] || [ -z "$(ls -A $d)" ] || fail "$d: a failed run left files"; done
 # A folder with one broken frame: reported, the others still inferred, exit status 1.
 cp -r held broken && echo "not a jpeg" > broken/train_pbr/000000/rgb/000002.jpg
 if "$CANOMAP" infer duck.cmap broken/train_pbr -o inf_broken --quiet > broken.log 2>&1; then fail "a broken frame gave exit status 0"; fi

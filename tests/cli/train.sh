@@ -71,7 +71,11 @@ PY
 done
 # The geodesic error needs more steps than the loss to move (the first ~100 steps learn the
 # mask and spread the embedding): 300 steps, validated every 100 (about 25 s on one core).
-"$CANOMAP" train data --steps 300 --batch 4 --input 160x120 --validate-every 100 --seed 5 -j 1 --loader-threads 1 -q -o learn > /dev/null
+# Validation scores whole images at the frames' scale, so this run trains on those alone (no
+# crops, no smaller whole images, no camera response): the default recipe spends its first
+# hundreds of steps on other views and is checked end to end by cli.infer and cli.demo.
+"$CANOMAP" train data --steps 300 --batch 4 --input 160x120 --validate-every 100 --seed 5 -j 1 --loader-threads 1 \
+  --crop-probability 0 --scale-min 0.75 --no-camera-augment -q -o learn > /dev/null
 "$PYTHON" - learn/metrics.csv <<'PY'
 import csv, sys
 val = [r for r in csv.DictReader(open(sys.argv[1])) if r["val_median_ge"]]

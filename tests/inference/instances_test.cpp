@@ -89,3 +89,51 @@ TEST(Instances, SmallBlobsAreDroppedAndNoPeakMeansOneInstance) {
   o.min_pixels = 100000;
   EXPECT_TRUE(decodeInstances(maps, 64, 48, o).empty());
 }
+
+// The second pass of a crop-trained model: an instance's crop at twice the image's scale. The
+// crop shows the instance (peak near the crop's centre) and part of another one (its own peak).
+TEST(Instances, ACropYieldsTheInstanceAtItsCentreAtImageResolution) {
+  const ModelFile model = tinyModel();
+  const int width = 256, height = 192;
+  Maps m;
+  m.blob(4, 11, 3, 8, 3.f);    // the instance: map cells 4..11 x 3..8 around the crop's centre
+  m.blob(13, 15, 0, 2, 2.5f);  // a neighbour cut by the crop's corner
+  InstanceView view{0, 100, 80, 16, 12, OutputMaps(m.v, model, cropView(100, 80, 16, 12, 0.5, 64, 48))};
+  ASSERT_NEAR(view.maps.transform().scale, 2.0, 1e-12);
+  PoseOptions o;
+  const InstanceResult inst = decodeView(view, width, height, o);
+  ASSERT_EQ(inst.mask.size(), size_t(width) * height);
+  const InputTransform& t = view.maps.transform();
+  // Image pixels of cells 4..11 x 3..8 (input 16..47 x 12..35, half a cell more for the bilinear border).
+  const double u0 = t.u(16 - 2), u1 = t.u(47 + 2), v0 = t.v(12 - 2), v1 = t.v(35 + 2);
+  int outside = 0;
+  for (int v = 0; v < height; ++v)
+    for (int u = 0; u < width; ++u)
+      if (inst.mask[size_t(v) * width + u] && (u < u0 || u > u1 || v < v0 || v > v1)) ++outside;
+  EXPECT_EQ(outside, 0) << "the neighbour's pixels are not the instance's";
+  EXPECT_NEAR(inst.mask_pixels, (u1 - u0) * (v1 - v0), 0.15 * (u1 - u0) * (v1 - v0));
+  // Sampled on every image pixel (the crop is at 2x), within the correspondence budget.
+  EXPECT_GT(inst.pixels.size(), 0.9 * std::min<double>(inst.mask_pixels, o.max_correspondences));
+}
+
+TEST(Instances, BoxesComeFromPeaksOrFromTheObjectsPixels) {
+  const ModelFile model = tinyModel();
+  Maps m;
+  m.blob(2, 5, 2, 5, 3.f);
+  m.blob(9, 14, 4, 10, 2.f);
+  PoseOptions o;
+  auto boxes = instanceBoxes(OutputMaps(m.v, model, InputTransform{}), 64, 48, o);
+  ASSERT_EQ(boxes.size(), 2u);
+  EXPECT_NEAR(boxes[0].w, 16, 1e-4);  // 4 cells of 4 input pixels (= image pixels here)
+  EXPECT_NEAR(boxes[1].h, 28, 1e-4);
+  Maps no_peaks;
+  for (int j = 3; j <= 6; ++j)
+    for (int i = 5; i <= 12; ++i) no_peaks.at(1, j, i) = 5.f;
+  boxes = instanceBoxes(OutputMaps(no_peaks.v, model, InputTransform{}), 64, 48, o);
+  ASSERT_EQ(boxes.size(), 1u);
+  EXPECT_NEAR(boxes[0].u, (5 * 4 - 0.5 + 12 * 4 + 3.5) / 2, 1e-9);
+  EXPECT_NEAR(boxes[0].w, 8 * 4, 1e-9);
+  EXPECT_NEAR(boxes[0].h, 4 * 4, 1e-9);
+  o.min_pixels = 1000;
+  EXPECT_TRUE(instanceBoxes(OutputMaps(no_peaks.v, model, InputTransform{}), 64, 48, o).empty());
+}

@@ -182,6 +182,7 @@ TEST(Augmentation, FlipMirrorsTheImageAndMapsVerticesThroughTheSymmetry) {
   r.instances.push_back(inst);
   AugmentOptions a;
   a.width = 64, a.height = 48, a.dense_points = 0, a.color_jitter = 0, a.blur_probability = 0, a.noise_sigma = 0;
+  a.jpeg_probability = 0;  // the codec's blocks do not mirror
   a.flip_probability = 0.0;
   const Sample plain = makeSample(r, set, a, 123);
   a.flip_probability = 1.0;
@@ -206,6 +207,131 @@ TEST(Augmentation, FlipMirrorsTheImageAndMapsVerticesThroughTheSymmetry) {
     for (int x = 0; x < 16; ++x) EXPECT_EQ(flipped.segmentation[size_t(y) * 16 + x], plain.segmentation[size_t(y) * 16 + (15 - x)]);
 }
 
+// A four-vertex object without a mirror plane, added to the set.
+void addThing(TrainingSet& set) {
+  auto obj = std::make_shared<ObjectData>();
+  obj->name = "thing";
+  obj->vertices = 4;
+  set.objects.push_back(obj);
+}
+
+// A 200 x 150 grey image with one 20 x 10 instance at (150, 100).
+ImageRecord oneSmallInstance(const std::filesystem::path& dir, TrainingSet& set) {
+  writePng(dir / "im.png", RgbImage(200, 150, 200));
+  addThing(set);
+  ImageRecord r;
+  r.image = dir / "im.png";
+  r.width = 200, r.height = 150;
+  std::vector<uint8_t> mask(200 * 150, 0);
+  for (int y = 100; y < 110; ++y)
+    for (int x = 150; x < 170; ++x) mask[size_t(y) * 200 + x] = 1;
+  InstanceLabel inst;
+  inst.bbox[0] = 150, inst.bbox[1] = 100, inst.bbox[2] = 20, inst.bbox[3] = 10;
+  inst.rle = encodeCocoRle(mask, 200, 150);
+  inst.keypoints = {{159.5f, 104.5f, 0}};
+  r.instances.push_back(inst);
+  return r;
+}
+
+TEST(Augmentation, ACropCentresTheInstanceWithItsLongerSideAtTheDrawnExtent) {
+  const auto dir = test::scratchDir("trainer_crop");
+  TrainingSet set;
+  const ImageRecord r = oneSmallInstance(dir, set);
+  AugmentOptions a;
+  a.width = 64, a.height = 48, a.dense_points = 0, a.flip_probability = 0;
+  a.crop_probability = 1, a.crop_jitter = 0, a.crop_extent_min = a.crop_extent_max = 0.5;
+  for (uint64_t seed : {1u, 2u, 3u}) {
+    const Sample s = makeSample(r, set, a, seed);
+    // 20 / 64 > 10 / 48, so the box's width becomes 0.5 * 64 = 32 input pixels (scale 1.6):
+    // 8 x 4 stride-4 cells around the input's centre.
+    int cells = 0, x0 = 99, x1 = -1, y0 = 99, y1 = -1;
+    for (int y = 0; y < 12; ++y)
+      for (int x = 0; x < 16; ++x)
+        if (s.segmentation[size_t(y) * 16 + x] == 1) ++cells, x0 = std::min(x0, x), x1 = std::max(x1, x), y0 = std::min(y0, y), y1 = std::max(y1, y);
+    EXPECT_EQ(cells, 32) << "seed " << seed;
+    EXPECT_EQ(x0, 4);
+    EXPECT_EQ(x1, 11);
+    EXPECT_EQ(y0, 4);
+    EXPECT_EQ(y1, 7);
+    ASSERT_EQ(s.points.size(), 1u);
+    EXPECT_NEAR(s.points[0].x, 31.5f, 1e-3) << "the box centre lands on the input's centre";
+    EXPECT_NEAR(s.points[0].y, 23.5f, 1e-3);
+    int peaks = 0;
+    for (size_t k = 0; k < s.size_weight.size(); ++k)
+      if (s.size_weight[k] > 0) {
+        ++peaks;
+        EXPECT_NEAR(s.size[k], 0.5f, 1e-3) << "box width / input width";
+        EXPECT_NEAR(s.size[s.size_weight.size() + k], 16.0f / 48, 1e-3);
+      }
+    EXPECT_EQ(peaks, 1);
+  }
+}
+
+TEST(Augmentation, AFarCropSeesFewerPixelsOfTheSameInstance) {
+  const auto dir = test::scratchDir("trainer_far_crop");
+  TrainingSet set;
+  ImageRecord r = oneSmallInstance(dir, set);
+  // One-pixel checks: the reduced image averages them out.
+  RgbImage checks(200, 150);
+  for (int y = 0; y < 150; ++y)
+    for (int x = 0; x < 200; ++x) checks.at(x, y)[0] = checks.at(x, y)[1] = checks.at(x, y)[2] = uint8_t((x + y) % 2 ? 255 : 0);
+  writePng(dir / "im.png", checks);
+  AugmentOptions a;
+  a.width = 64, a.height = 48, a.dense_points = 0, a.flip_probability = 0, a.crop_probability = 1, a.crop_jitter = 0;
+  a.crop_extent_min = a.crop_extent_max = 0.5;
+  a.color_jitter = 0, a.blur_probability = 0, a.noise_sigma = 0, a.jpeg_probability = 0, a.exposure_probability = 0;
+  a.gamma_min = a.gamma_max = 1, a.white_balance = 0;
+  a.far_crop_probability = 0;
+  const Sample near = makeSample(r, set, a, 5);
+  a.far_crop_probability = 1, a.far_crop_max = 1.0001;  // a factor of ~1: the same view
+  const Sample same = makeSample(r, set, a, 5);
+  a.far_crop_max = 4;
+  double spread_near = 0, spread_far = 0;
+  for (uint64_t seed = 5; seed < 9; ++seed) {
+    const Sample far = makeSample(r, set, a, seed);
+    EXPECT_EQ(far.segmentation, near.segmentation) << "the labels do not move";
+    ASSERT_EQ(far.points.size(), 1u);
+    EXPECT_NEAR(far.points[0].x, near.points[0].x, 1e-4);
+    auto spread = [](const Sample& s) {
+      double m = 0, v = 0;
+      for (size_t i = 0; i < 64 * 48; ++i) m += s.image[i];
+      m /= 64 * 48;
+      for (size_t i = 0; i < 64 * 48; ++i) v += (s.image[i] - m) * (s.image[i] - m);
+      return std::sqrt(v / (64 * 48));
+    };
+    spread_near = spread(near), spread_far = std::max(spread_far, spread(far));
+  }
+  double worst = 0;
+  for (size_t i = 0; i < near.image.size(); ++i) worst = std::max(worst, double(std::abs(near.image[i] - same.image[i])));
+  EXPECT_LT(worst, 0.05) << "a reduction by ~1 keeps the view";
+  EXPECT_LT(spread_far, 0.8 * spread_near) << "the far crop has lost the checks";
+}
+
+TEST(Augmentation, AZoomedOutImageIsPaddedWithTheMeanColourNotAReflection) {
+  const auto dir = test::scratchDir("trainer_zoom_out");
+  TrainingSet set;
+  const ImageRecord r = oneSmallInstance(dir, set);
+  AugmentOptions a;
+  a.width = 64, a.height = 48, a.dense_points = 0, a.flip_probability = 0, a.crop_probability = 0;
+  a.scale_min = a.scale_max = 0.25;
+  a.color_jitter = 0, a.blur_probability = 0, a.noise_sigma = 0, a.jpeg_probability = 0, a.exposure_probability = 0;
+  a.gamma_min = a.gamma_max = 1, a.white_balance = 0;
+  const Sample s = makeSample(r, set, a, 7);
+  // The image covers 16 x 12 input pixels; everything else is padding, which normalizes to 0.
+  int padding = 0, image = 0;
+  for (int y = 0; y < 48; ++y)
+    for (int x = 0; x < 64; ++x) {
+      const float v = s.image[size_t(y) * 64 + x];
+      if (std::abs(v) < 0.02f) ++padding;
+      else if (std::abs(v - (200.f / 255 - kImageMean[0]) / kImageStd[0]) < 0.05f) ++image;
+    }
+  EXPECT_GT(padding, 64 * 48 - 16 * 12 - 40);
+  EXPECT_GT(image, 16 * 12 - 40);
+  int object_cells = 0;
+  for (int64_t l : s.segmentation) object_cells += l == 1;
+  EXPECT_LE(object_cells, 2) << "a 5 x 2.5-pixel instance, and no reflected copies";
+}
+
 TEST(Labels, IgnoredInstancesLeaveTheSegmentationLossAndIdsPast255DoNotWrap) {
   const auto dir = test::scratchDir("trainer_ignore");
   // 320 instances of one object, each a 4 x 4 square on a 20 x 16 grid of a 80 x 64 image;
@@ -214,10 +340,7 @@ TEST(Labels, IgnoredInstancesLeaveTheSegmentationLossAndIdsPast255DoNotWrap) {
   const int W = 80, H = 64;
   writePng(dir / "im.png", RgbImage(W, H, 128));
   TrainingSet set;
-  auto obj = std::make_shared<ObjectData>();
-  obj->name = "thing";
-  obj->vertices = 4;
-  set.objects.push_back(obj);
+  addThing(set);
   ImageRecord r;
   r.image = dir / "im.png";
   r.width = W, r.height = H;

@@ -283,23 +283,63 @@ Sample makeSample(const ImageRecord& r, const TrainingSet& set, const AugmentOpt
   }
   const bool flip = can_flip && uniform(0, 1) < o.flip_probability;
 
-  // Affine map input image -> network input: scale, translate (and mirror).
-  const double base = std::min(double(o.width) / bgr.cols, double(o.height) / bgr.rows);
-  const double s = o.augment ? base * uniform(o.scale_min, o.scale_max) : base;
-  double tx = (o.width - bgr.cols * s) / 2, ty = (o.height - bgr.rows * s) / 2;
+  // Affine map input image -> network input: scale, translate (and mirror). A crop sample
+  // centres one instance at a size drawn from the crop range; a whole-image sample scales the
+  // image (log-uniform) and keeps the first instance's box centre in view.
+  ViewTransform view = fitView(bgr.cols, bgr.rows, o.width, o.height);
+  bool points = true;  // the sample carries correspondence points (the embedding loss)
+  double far_factor = 1;  // > 1: the image is first reduced this many times (a far crop)
   if (o.augment) {
-    // Keep the first instance's box centre in view.
-    double cx = bgr.cols / 2.0, cy = bgr.rows / 2.0;
-    if (!r.instances.empty()) cx = r.instances[0].bbox[0] + r.instances[0].bbox[2] / 2, cy = r.instances[0].bbox[1] + r.instances[0].bbox[3] / 2;
-    const double jitter_x = std::abs(o.width - bgr.cols * s) / 2 + 0.25 * o.width, jitter_y = std::abs(o.height - bgr.rows * s) / 2 + 0.25 * o.height;
-    tx = o.width / 2.0 - cx * s + uniform(-jitter_x, jitter_x) * 0.5;
-    ty = o.height / 2.0 - cy * s + uniform(-jitter_y, jitter_y) * 0.5;
+    std::vector<const InstanceLabel*> croppable;
+    for (const auto& inst : r.instances)
+      if (!inst.ignore && inst.bbox[2] >= 2 && inst.bbox[3] >= 2) croppable.push_back(&inst);
+    if (!croppable.empty() && uniform(0, 1) < o.crop_probability) {
+      const InstanceLabel& focus = *croppable[size_t(rng() % croppable.size())];
+      const double bw = focus.bbox[2], bh = focus.bbox[3];
+      const double cx = focus.bbox[0] + bw / 2 - 0.5 + uniform(-o.crop_jitter, o.crop_jitter) * bw;
+      const double cy = focus.bbox[1] + bh / 2 - 0.5 + uniform(-o.crop_jitter, o.crop_jitter) * bh;
+      view = cropView(cx, cy, bw, bh, uniform(o.crop_extent_min, o.crop_extent_max), o.width, o.height);
+      // A far object's crop: the instance seen with 1/k of its pixels, then enlarged k times more.
+      if (uniform(0, 1) < o.far_crop_probability) far_factor = std::exp(uniform(0.0, std::log(o.far_crop_max)));
+    } else {
+      const double factor = std::exp(uniform(std::log(o.scale_min), std::log(o.scale_max)));
+      const double s = view.scale * factor;
+      points = factor >= o.points_min_scale;
+      double cx = bgr.cols / 2.0, cy = bgr.rows / 2.0;
+      if (!r.instances.empty()) cx = r.instances[0].bbox[0] + r.instances[0].bbox[2] / 2, cy = r.instances[0].bbox[1] + r.instances[0].bbox[3] / 2;
+      const double jitter_x = std::abs(o.width - bgr.cols * s) / 2 + 0.25 * o.width, jitter_y = std::abs(o.height - bgr.rows * s) / 2 + 0.25 * o.height;
+      view = {s, o.width / 2.0 - cx * s + uniform(-jitter_x, jitter_x) * 0.5, o.height / 2.0 - cy * s + uniform(-jitter_y, jitter_y) * 0.5};
+    }
   }
+  const double s = view.scale, tx = view.tx, ty = view.ty;
   cv::Mat M = (cv::Mat_<double>(2, 3) << s, 0, tx, 0, s, ty);
   if (flip) M = (cv::Mat_<double>(2, 3) << -s, 0, o.width - 1 - tx, 0, s, ty);
-  cv::Mat warped, warped_labels;
-  cv::warpAffine(bgr, warped, M, cv::Size(o.width, o.height), cv::INTER_LINEAR, cv::BORDER_REFLECT101);
-  cv::warpAffine(labels, warped_labels, M, cv::Size(o.width, o.height), cv::INTER_NEAREST, cv::BORDER_CONSTANT, cv::Scalar(0));
+  cv::Mat warped;
+  if (far_factor > 1) {
+    // Reduce (area-averaged, as a sensor would), then warp the reduced image: image pixel x is
+    // reduced pixel (x + 0.5) / k - 0.5, so input = M (k x_reduced + (k - 1) / 2).
+    cv::Mat reduced;
+    const double k = far_factor;
+    cv::resize(bgr, reduced, cv::Size(std::max(1, int(std::lround(bgr.cols / k))), std::max(1, int(std::lround(bgr.rows / k)))), 0, 0, cv::INTER_AREA);
+    const double kx = double(bgr.cols) / reduced.cols, ky = double(bgr.rows) / reduced.rows;
+    cv::Mat Mr = M.clone();
+    Mr.at<double>(0, 0) = M.at<double>(0, 0) * kx, Mr.at<double>(0, 2) = M.at<double>(0, 2) + M.at<double>(0, 0) * (kx - 1) / 2;
+    Mr.at<double>(1, 1) = M.at<double>(1, 1) * ky, Mr.at<double>(1, 2) = M.at<double>(1, 2) + M.at<double>(1, 1) * (ky - 1) / 2;
+    cv::warpAffine(reduced, warped, Mr, cv::Size(o.width, o.height), cv::INTER_LINEAR, cv::BORDER_CONSTANT, cv::Scalar(kPadBgr[0], kPadBgr[1], kPadBgr[2]));
+  } else {
+    cv::warpAffine(bgr, warped, M, cv::Size(o.width, o.height), cv::INTER_LINEAR, cv::BORDER_CONSTANT, cv::Scalar(kPadBgr[0], kPadBgr[1], kPadBgr[2]));
+  }
+  // The label of a stride-4 cell: the image pixel nearest the cell's centre (input 4i + 1.5),
+  // mapped back through the view, so that a mirrored view labels the mirrored cells.
+  cv::Mat inverse;
+  cv::invertAffineTransform(M, inverse);
+  auto cellLabel = [&](int i, int j) -> uint16_t {
+    const double X = i * kStride + (kStride - 1) / 2.0, Y = j * kStride + (kStride - 1) / 2.0;
+    const double x = inverse.at<double>(0, 0) * X + inverse.at<double>(0, 1) * Y + inverse.at<double>(0, 2);
+    const double y = inverse.at<double>(1, 0) * X + inverse.at<double>(1, 1) * Y + inverse.at<double>(1, 2);
+    const int px = int(std::floor(x + 0.5)), py = int(std::floor(y + 0.5));
+    return px < 0 || py < 0 || px >= labels.cols || py >= labels.rows ? uint16_t(0) : labels.at<uint16_t>(py, px);
+  };
   auto map = [&](double x, double y) {
     return std::pair<float, float>(float(M.at<double>(0, 0) * x + M.at<double>(0, 2)), float(M.at<double>(1, 1) * y + M.at<double>(1, 2)));
   };
@@ -311,6 +351,17 @@ Sample makeSample(const ImageRecord& r, const TrainingSet& set, const AugmentOpt
   cv::cvtColor(warped, rgb, cv::COLOR_BGR2RGB);
   rgb.convertTo(rgb, CV_32FC3, 1.0 / 255.0);
   if (o.augment) {
+    // Camera response first (white balance, exposure in linear light, gamma), then the
+    // colour jitter, blur, sensor noise and the JPEG codec, in the order a camera applies them.
+    std::vector<cv::Mat> channels;
+    cv::split(rgb, channels);
+    for (auto& c : channels) c *= 1 + uniform(-o.white_balance, o.white_balance);
+    cv::merge(channels, rgb);
+    const double gamma = std::exp(uniform(std::log(o.gamma_min), std::log(o.gamma_max)));
+    const double exposure = uniform(0, 1) < o.exposure_probability ? std::exp(uniform(std::log(o.exposure_min), std::log(o.exposure_max))) : 1.0;
+    rgb = cv::max(rgb, 0.0);
+    cv::pow(rgb, gamma, rgb);
+    rgb *= std::pow(exposure, 1 / 2.2);  // sRGB is about linear^(1/2.2)
     const double brightness = uniform(-o.color_jitter, o.color_jitter) * 0.4, contrast = 1 + uniform(-o.color_jitter, o.color_jitter);
     const double saturation = 1 + uniform(-o.color_jitter, o.color_jitter);
     cv::Mat grey;
@@ -330,6 +381,14 @@ Sample makeSample(const ImageRecord& r, const TrainingSet& set, const AugmentOpt
       cv::randn(noise, cv::Scalar::all(0), cv::Scalar::all(uniform(0, o.noise_sigma)));
       rgb += noise;
     }
+    if (uniform(0, 1) < o.jpeg_probability) {
+      const int quality = o.jpeg_quality_min + int(rng() % uint64_t(std::max(1, o.jpeg_quality_max - o.jpeg_quality_min + 1)));
+      cv::Mat bytes8;
+      rgb.convertTo(bytes8, CV_8UC3, 255.0);  // saturating
+      std::vector<uchar> jpeg;
+      cv::imencode(".jpg", bytes8, jpeg, {cv::IMWRITE_JPEG_QUALITY, quality});
+      cv::imdecode(jpeg, cv::IMREAD_UNCHANGED).convertTo(rgb, CV_32FC3, 1.0 / 255.0);  // channel order kept (no conversion on either side)
+    }
   }
   const int W = o.width, H = o.height;
   out.image.resize(size_t(3) * W * H);
@@ -347,7 +406,7 @@ Sample makeSample(const ImageRecord& r, const TrainingSet& set, const AugmentOpt
   out.size_weight.assign(size_t(w4) * h4, 0.f);
   for (int y = 0; y < h4; ++y)
     for (int x = 0; x < w4; ++x) {
-      const uint16_t l = warped_labels.at<uint16_t>(y * kStride + kStride / 2, x * kStride + kStride / 2);
+      const uint16_t l = cellLabel(x, y);
       if (l) out.segmentation[size_t(y) * w4 + x] = r.instances[l - 1].ignore ? kIgnoreLabel : r.instances[l - 1].object + 1;
     }
   for (size_t i = 0; i < r.instances.size(); ++i) {
@@ -375,6 +434,7 @@ Sample makeSample(const ImageRecord& r, const TrainingSet& set, const AugmentOpt
 
   // Points: the keypoints, plus pixels sampled from the dense vertex map.
   auto add_point = [&](float x, float y, int32_t vertex, int object) {
+    if (!points) return;
     auto [u, v] = map(x, y);
     if (u < 0 || v < 0 || u > W - 1 || v > H - 1) return;
     const ObjectData& obj = *set.objects[size_t(object)];

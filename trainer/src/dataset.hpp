@@ -14,6 +14,7 @@
 #include "canomap/core/dataset_objects.hpp"
 #include "canomap/core/mesh.hpp"
 #include "canomap/core/npy.hpp"
+#include "canomap/trainer/input_view.hpp"
 
 namespace canomap::trainer {
 
@@ -93,17 +94,35 @@ struct AugmentOptions {
   bool augment = true;            // false: scale to fit, centred, no flip or photometric changes
   double flip_probability = 0.5;
   double flip_max_residual = 0.03;  // objects whose flip_residual exceeds it are not flipped
-  double scale_min = 0.75, scale_max = 1.3;
+  // Whole-image samples: the image scaled by s * (scale to fit), s log-uniform in [scale_min, scale_max].
+  // Those drawn below points_min_scale carry no correspondence points: they train detection and
+  // masks of small instances, while the embedding is learned at the frames' own scale and the
+  // crops' (where inference reads it).
+  double scale_min = 0.25, scale_max = 1.3, points_min_scale = 0.75;
+  // Instance crops (the view the second pass of inference sees, cropView): one instance's box
+  // centred, its longer side at a fraction of the input drawn from [crop_extent_min, max], the
+  // centre moved by up to crop_jitter of the box.
+  double crop_probability = 0.5;
+  double crop_extent_min = 0.45, crop_extent_max = 0.8, crop_jitter = 0.1;
+  // This share of the crops shows the instance as from farther away: the image reduced by a
+  // factor log-uniform in [1, far_crop_max] first, so the crop enlarges fewer pixels (blurred,
+  // as inference's crop of a far object is).
+  double far_crop_probability = 0.3, far_crop_max = 5;
   double color_jitter = 0.3, blur_probability = 0.2, noise_sigma = 0.02;
+  // What the renderer does not vary: exposure (x0.2..x2 in linear light, with this probability),
+  // gamma, white balance (per-channel gain 1 +- white_balance) and JPEG compression.
+  double exposure_probability = 0.3, exposure_min = 0.3, exposure_max = 2.0;
+  double gamma_min = 0.8, gamma_max = 1.25, white_balance = 0.1;
+  double jpeg_probability = 0.2;
+  int jpeg_quality_min = 30, jpeg_quality_max = 95;
   int dense_points = 128;
 };
+
 
 constexpr int kStride = 4;  // output maps are at 1/4 of the input resolution
 // Segmentation target of the pixels of instances marked `ignore` (libtorch's cross-entropy
 // default ignore_index): they count neither as object nor as background.
 constexpr int64_t kIgnoreLabel = -100;
-// Network input = (RGB in [0, 1] - mean) / std, per channel (ImageNet's statistics).
-constexpr float kImageMean[3] = {0.485f, 0.456f, 0.406f}, kImageStd[3] = {0.229f, 0.224f, 0.225f};
 
 struct Sample {
   std::vector<float> image;        // [3, H, W], normalized RGB

@@ -74,6 +74,10 @@ ModelFile modelFromArrays(const fs::path& file, const ArrayReader& read) {
     m.input_width = m.config.at("input").at(0).get<int>();
     m.input_height = m.config.at("input").at(1).get<int>();
     m.embedding_dim = m.config.at("embedding_dim").get<int>();
+    if (m.config.contains("augment") && m.config["augment"].value("crop_probability", 0.0) > 0) {
+      const json& extent = m.config["augment"].at("crop_extent");
+      m.crop_extent = (extent.at(0).get<double>() + extent.at(1).get<double>()) / 2;
+    }
     for (const json& o : m.config.at("objects")) {
       ModelObject obj;
       obj.name = o.at("name").get<std::string>();

@@ -377,7 +377,10 @@ json configJson(const TrainOptions& o, const TrainingSet& set) {
           {"seed", o.seed}, {"steps", o.steps}, {"lr", o.lr}, {"weight_decay", o.weight_decay}, {"warmup_steps", o.warmup_steps},
           {"grad_clip", o.grad_clip}, {"sigma_e", o.sigma_e}, {"sigma_g_fraction", o.sigma_g_fraction},
           {"weights", {{"embedding", o.weight_embedding}, {"segmentation", o.weight_segmentation}, {"centre", o.weight_centre}, {"size", o.weight_size}}},
-          {"dense_points", o.dense_points}, {"loss_vertices", o.loss_vertices}, {"flip", o.flip_probability}, {"flip_max_residual", o.flip_max_residual}, {"objects", objects}, {"datasets", datasets}};
+          {"dense_points", o.dense_points}, {"loss_vertices", o.loss_vertices}, {"flip", o.flip_probability}, {"flip_max_residual", o.flip_max_residual},
+          {"augment", {{"scale", {o.scale_min, o.scale_max}}, {"crop_probability", o.crop_probability}, {"crop_extent", {o.crop_extent_min, o.crop_extent_max}},
+                       {"crop_jitter", o.crop_jitter}, {"camera", o.camera_augment}}},
+          {"objects", objects}, {"datasets", datasets}};
 }
 
 // Linear warm-up, then cosine decay to 5% over the run's progress: the larger of the fraction of
@@ -559,6 +562,8 @@ TrainReport trainModel(const TrainOptions& o) {
   aug.width = o.input_width, aug.height = o.input_height;
   aug.flip_probability = o.flip_probability, aug.flip_max_residual = o.flip_max_residual, aug.scale_min = o.scale_min, aug.scale_max = o.scale_max;
   aug.color_jitter = o.color_jitter, aug.blur_probability = o.blur_probability, aug.noise_sigma = o.noise_sigma, aug.dense_points = o.dense_points;
+  aug.crop_probability = o.crop_probability, aug.crop_extent_min = o.crop_extent_min, aug.crop_extent_max = o.crop_extent_max, aug.crop_jitter = o.crop_jitter;
+  if (!o.camera_augment) aug.exposure_probability = 0, aug.gamma_min = aug.gamma_max = 1, aug.white_balance = 0, aug.jpeg_probability = 0;
   Loader loader(set, train_images, aug, o.batch, o.seed, start_step, o.loader_threads, 2);
 
   // Replica 0 is `net`; with more than one, every operation of a replica runs on one thread

@@ -21,6 +21,7 @@ struct GenerateOptions {
   int workers = 0;                             // Blender processes; 0: one per 2 cores (at least 1)
   std::optional<std::pair<int, int>> resolution;  // overrides the scene's
   std::optional<int> samples;                     // overrides the scene's
+  std::optional<std::pair<double, double>> camera_distance;  // metres, overrides the scene's camera.distance_m (a distance sweep)
   std::optional<std::string> split;               // overrides the scene's (default train_pbr)
   std::optional<std::string> image_format;        // overrides the scene's: auto (jpg for *_pbr splits), png or jpg
   std::optional<std::string> deformed_split;      // frames with a deformed target go to this split instead

@@ -36,6 +36,9 @@ struct SceneConfig {
   Interval camera_azimuth{0.0, 6.283185307179586};
   Interval camera_roll{-0.09, 0.09};
   double look_at_jitter = 0.04;            // metres, uniform in a cube around the target
+  // Per frame, fx and fy times a factor from this range (cx, cy kept): lenses from telephoto to
+  // wide angle at one resolution (0.5 turns a RealSense D435's 55-degree view into 96 degrees).
+  Interval focal_scale{1.0, 1.0};
 
   // Rendering (Cycles, CPU, no denoiser: Debian's Blender has no OpenImageDenoise).
   int samples = 16;

@@ -31,6 +31,9 @@ struct PoseOptions {
   int pixel_step = 0;        // sample every n-th image pixel (0: one per network input pixel)
   int max_correspondences = 4000;  // a larger instance is sampled on a coarser grid (0: no limit)
   double centre_threshold = 0.3;  // instance centre heatmap peaks above this probability
+  // Models trained on instance crops: a second network pass on each instance's crop gives its
+  // mask and canonical map (false: the whole image's maps only).
+  bool instance_crops = true;
   int min_pixels = 40;       // smaller instances are dropped
   int part_min_correspondences = 12;  // a part with fewer matched pixels is reported not visible
   uint64_t seed = 0;
@@ -85,11 +88,17 @@ struct EvalReport {
   double median_geodesic_error = -1;  // median over targets of each target's median pixel error / diameter
   double adds_rigid = 0, adds_deformed = 0;  // ADD-S recall at 10% of the diameter (default method)
   double mssd = 0, mspd = 0;    // BOP's average recalls
+  double median_visible_pixels = 0;  // of the targets (how large the object is in the images)
+  int image_width = 0;
   // With grasp: simulated M3 and M4 of the `best` strategy from inferred poses, rigid targets.
   double m3_rigid = -1, m4_rigid = -1;
   double m3_deformed = -1, m4_deformed = -1;          // the same, deformed targets
   double m3_rigid_truth = -1, m4_rigid_truth = -1;    // from ground-truth poses, rigid targets
 };
 EvalReport runEval(const EvalOptions& options);
+// The same model on several datasets (other scenes, distances, lighting): each one's report in
+// OUTPUT/NAME/ (NAME: the dataset's folder name), and OUTPUT/datasets.md and .csv, one row per
+// dataset with its median geodesic error relative to the first's (the in-distribution one).
+std::vector<EvalReport> runEvalAcross(const EvalOptions& options, const std::vector<std::filesystem::path>& datasets);
 
 }  // namespace canomap

@@ -31,6 +31,9 @@ struct ModelFile {
   std::string arch;       // small | resnet50-fpn
   int input_width = 0, input_height = 0;  // the network's input (training) size
   int embedding_dim = 0;
+  // Trained on instance crops (config augment.crop_probability > 0): the middle of their extent
+  // range, at which inference's second pass views each instance (input_view.hpp). 0: none.
+  double crop_extent = 0;
   std::vector<ModelObject> objects;
   int objectCount() const { return int(objects.size()); }
   // Channels of the network's one output: (C + 1) segmentation logits, D embedding, C centre

@@ -46,8 +46,19 @@ struct TrainOptions {
   // mean distance is then label noise: no flips for objects where it exceeds this fraction of
   // the diameter (duck 2.0%, armadillo 1.5%).
   double flip_max_residual = 0.03;
-  double scale_min = 0.75, scale_max = 1.3;
+  // Whole-image samples are scaled by a log-uniform factor in [scale_min, scale_max] (0.25: an
+  // object 4x farther away, or seen through a wider lens, than in the frames).
+  double scale_min = 0.25, scale_max = 1.3;
+  // Instance crops: this share of the samples centres one instance with its box's longer side at
+  // a fraction of the input in [crop_extent_min, crop_extent_max]. A model trained with crops is
+  // run by inference twice: the whole image finds each instance's box, then its crop at the
+  // range's middle gives the mask and the canonical map at a scale that does not depend on the
+  // object's distance (docs/train.md). 0: no crops, one pass.
+  double crop_probability = 0.5, crop_extent_min = 0.45, crop_extent_max = 0.8, crop_jitter = 0.1;
   double color_jitter = 0.3, blur_probability = 0.2, noise_sigma = 0.02;
+  // The camera's response the renderer does not vary: exposure x0.2..x2 (half of the samples),
+  // gamma 0.7..1.4, white balance +-10%, JPEG quality 30..95 (30% of the samples). false: none.
+  bool camera_augment = true;
 
   int checkpoint_every = 500, validate_every = 250;
   int val_images = 64;  // the first N held-out images are scored at each validation

@@ -1,0 +1,40 @@
+#!/usr/bin/env bash
+# Issue 19: where a model holds. Renders held-out frames of the object in every shipped scene,
+# a distance sweep of tabletop, a far wide-angle camera and a dim room, then scores the model on
+# all of them with one `canomap eval` (OUT/eval/datasets.md: each row's median geodesic error
+# relative to the first row, tabletop as trained).
+#   bash bench/run_cross_scene_bench.sh BUILD MODEL BUNDLE OUT [FRAMES [eval flags...]]
+# e.g. bash bench/run_cross_scene_bench.sh build fit/model.cmap fit/object /tmp/cross 32
+# The frames use seed 2000003 (a fit's own held-out frames use seed + 1000003) at 320x240 (16:9
+# cameras: 320x180). A rerun reuses the rendered sets.
+set -euo pipefail
+BUILD=$1 MODEL=$2 BUNDLE=$3 OUT=$4 FRAMES=${5:-32}
+shift $(( $# < 5 ? $# : 5 ))
+C=${CANOMAP:-$BUILD/cli/canomap}
+SCENES=$(cd "$(dirname "$0")/../scenes" && pwd)
+mkdir -p "$OUT/scenes"
+/usr/bin/python3 - "$SCENES" "$OUT/scenes" <<'PY'
+import json, sys
+src, dst = sys.argv[1], sys.argv[2]
+t = json.load(open(f"{src}/tabletop.json"))
+def variant(name, edit):
+    s = json.loads(json.dumps(t)); s["name"] = name; edit(s)
+    json.dump(s, open(f"{dst}/{name}.json", "w"), indent=1)
+def far(s): s["camera"]["distance_m"] = [0.9, 1.5]; s["camera"]["model"] = "kinect-azure-720p"
+def dim(s): s["world"]["strength"] = [0.02, 0.15]; s["lights"]["count"] = [0, 1]; s["lights"]["power_w"] = [5, 40]
+variant("tabletop-far-wide", far)
+variant("tabletop-dim", dim)
+PY
+render() {  # NAME SCENE RESOLUTION [generate flags]
+  local name=$1 scene=$2 res=$3; shift 3
+  [ -f "$OUT/$name/camera.json" ] && "$C" generate "$BUNDLE" --scene "$scene" -n "$FRAMES" --seed 2000003 --resolution "$res" -o "$OUT/$name" --resume -q "$@" && return
+  "$C" generate "$BUNDLE" --scene "$scene" -n "$FRAMES" --seed 2000003 --resolution "$res" -o "$OUT/$name" -q "$@"
+}
+render tabletop tabletop 320x240
+for d in 0.3,0.6 0.6,0.9 0.9,1.2 1.2,1.5; do render "tabletop-${d/,/-}m" tabletop 320x240 --camera-distance "$d"; done
+render tabletop-far-wide "$OUT/scenes/tabletop-far-wide.json" 320x180
+render tabletop-dim "$OUT/scenes/tabletop-dim.json" 320x240
+render clutter-lowlight clutter-lowlight 320x180
+"$C" eval "$MODEL" "$OUT"/tabletop "$OUT"/tabletop-0.3-0.6m "$OUT"/tabletop-0.6-0.9m "$OUT"/tabletop-0.9-1.2m "$OUT"/tabletop-1.2-1.5m \
+  "$OUT"/tabletop-far-wide "$OUT"/tabletop-dim "$OUT"/clutter-lowlight -o "$OUT/eval" --default-only --quiet "$@"
+cat "$OUT/eval/datasets.md"

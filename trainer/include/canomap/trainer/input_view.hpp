@@ -1,0 +1,32 @@
+// How an image becomes the network's input, shared by training samples and inference: the
+// normalization, the padding colour, and the view of one instance (a crop around its box).
+#pragma once
+
+namespace canomap {
+
+// Network input = (RGB in [0, 1] - mean) / std, per channel (ImageNet's statistics).
+constexpr float kImageMean[3] = {0.485f, 0.456f, 0.406f}, kImageStd[3] = {0.229f, 0.224f, 0.225f};
+// Where a view extends past the image it is filled with the mean colour (input 0), not a
+// reflection: a reflected copy of an object would be a second object labelled background.
+constexpr double kPadBgr[3] = {255.0 * 0.406, 255.0 * 0.456, 255.0 * 0.485};
+
+// input pixel = scale * image pixel + (tx, ty), centres at integers.
+struct ViewTransform {
+  double scale = 1, tx = 0, ty = 0;
+};
+
+// The whole image scaled to fit the input and centred.
+inline ViewTransform fitView(int image_width, int image_height, int input_width, int input_height) {
+  const double sx = double(input_width) / image_width, sy = double(input_height) / image_height, s = sx < sy ? sx : sy;
+  return {s, (input_width - image_width * s) / 2, (input_height - image_height * s) / 2};
+}
+
+// An instance whose box has centre (cx, cy) (pixel-centre coordinates) and size w x h (image
+// pixels): the box centred in the input, its longer side (relative to the input's) at `extent`.
+inline ViewTransform cropView(double cx, double cy, double w, double h, double extent, int input_width, int input_height) {
+  const double rel = w / input_width > h / input_height ? w / input_width : h / input_height;
+  const double s = extent / (rel > 1e-9 ? rel : 1e-9);
+  return {s, (input_width - 1) / 2.0 - cx * s, (input_height - 1) / 2.0 - cy * s};
+}
+
+}  // namespace canomap
