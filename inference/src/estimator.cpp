@@ -161,7 +161,7 @@ std::vector<InstanceResult> decodeInstances(const OutputMaps& maps, int width, i
   return out;
 }
 
-std::vector<InstanceView> instanceBoxes(const OutputMaps& whole, int width, int height, const PoseOptions& o) {
+std::vector<InstanceView> instanceBoxes(const OutputMaps& whole, const PoseOptions& o) {
   std::vector<InstanceView> boxes;
   const InputTransform& t = whole.transform();
   const int C = whole.objects();
@@ -184,7 +184,6 @@ std::vector<InstanceView> instanceBoxes(const OutputMaps& whole, int width, int 
     const double x0 = t.u(i0 * 4 - 0.5), x1 = t.u(i1 * 4 + 3.5), y0 = t.v(j0 * 4 - 0.5), y1 = t.v(j1 * 4 + 3.5);
     boxes.push_back({obj, (x0 + x1) / 2, (y0 + y1) / 2, x1 - x0, y1 - y0, whole});
   }
-  (void)width, (void)height;
   return boxes;
 }
 
@@ -262,7 +261,7 @@ Prediction Estimator::predict(const Frame& frame, const PoseOptions& o, double* 
   const InputTransform whole_view = wholeImageView(frame.bgr, model_);
   Prediction p{OutputMaps(network_->run(networkInput(frame.bgr, model_, whole_view)), model_, whole_view), {}};
   if (model_.crop_extent > 0 && o.instance_crops) {
-    for (InstanceView& box : instanceBoxes(p.whole, frame.bgr.cols, frame.bgr.rows, o)) {
+    for (InstanceView& box : instanceBoxes(p.whole, o)) {
       // At most 8x the whole image's scale: a box of a few pixels is a false peak, not an object.
       const int W = model_.input_width, H = model_.input_height;
       ViewTransform view = cropView(box.u, box.v, box.w, box.h, model_.crop_extent, W, H);

@@ -86,7 +86,7 @@ struct Prediction {
 };
 // The boxes inference crops around: per object, its centre peaks in the whole image's maps (or,
 // with none, the extent of its pixels).
-std::vector<InstanceView> instanceBoxes(const OutputMaps& whole, int width, int height, const PoseOptions& options);
+std::vector<InstanceView> instanceBoxes(const OutputMaps& whole, const PoseOptions& options);
 // The instance of a view: the pixels of the crop its maps class as the object and assign to the
 // peak nearest the crop's centre; the mask is sampled at every image pixel the crop covers.
 // Empty (mask_pixels 0) when the crop shows none.

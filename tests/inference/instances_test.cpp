@@ -122,18 +122,18 @@ TEST(Instances, BoxesComeFromPeaksOrFromTheObjectsPixels) {
   m.blob(2, 5, 2, 5, 3.f);
   m.blob(9, 14, 4, 10, 2.f);
   PoseOptions o;
-  auto boxes = instanceBoxes(OutputMaps(m.v, model, InputTransform{}), 64, 48, o);
+  auto boxes = instanceBoxes(OutputMaps(m.v, model, InputTransform{}), o);
   ASSERT_EQ(boxes.size(), 2u);
   EXPECT_NEAR(boxes[0].w, 16, 1e-4);  // 4 cells of 4 input pixels (= image pixels here)
   EXPECT_NEAR(boxes[1].h, 28, 1e-4);
   Maps no_peaks;
   for (int j = 3; j <= 6; ++j)
     for (int i = 5; i <= 12; ++i) no_peaks.at(1, j, i) = 5.f;
-  boxes = instanceBoxes(OutputMaps(no_peaks.v, model, InputTransform{}), 64, 48, o);
+  boxes = instanceBoxes(OutputMaps(no_peaks.v, model, InputTransform{}), o);
   ASSERT_EQ(boxes.size(), 1u);
   EXPECT_NEAR(boxes[0].u, (5 * 4 - 0.5 + 12 * 4 + 3.5) / 2, 1e-9);
   EXPECT_NEAR(boxes[0].w, 8 * 4, 1e-9);
   EXPECT_NEAR(boxes[0].h, 4 * 4, 1e-9);
   o.min_pixels = 1000;
-  EXPECT_TRUE(instanceBoxes(OutputMaps(no_peaks.v, model, InputTransform{}), 64, 48, o).empty());
+  EXPECT_TRUE(instanceBoxes(OutputMaps(no_peaks.v, model, InputTransform{}), o).empty());
 }
