@@ -71,6 +71,24 @@ std::vector<Peak> centrePeaks(const OutputMaps& maps, int object, double thresho
   return kept;
 }
 
+// The peak whose box-normalized distance to pixel (u, v) is smallest (0 when there is none).
+size_t nearestPeak(const std::vector<Peak>& peaks, double u, double v) {
+  size_t best = 0;
+  double best_d = 1e300;
+  for (size_t k = 0; k < peaks.size(); ++k) {
+    const double du = (u - peaks[k].u) / peaks[k].w, dv = (v - peaks[k].v) / peaks[k].h, d = du * du + dv * dv;
+    if (d < best_d) best_d = d, best = k;
+  }
+  return best;
+}
+
+// Large instances: a coarser grid, so that matching and pose stay within their budget.
+void thinToBudget(InstanceResult& inst, int step, int max_correspondences) {
+  if (max_correspondences <= 0 || int64_t(inst.pixels.size()) <= max_correspondences) return;
+  const int coarse = step * int(std::ceil(std::sqrt(double(inst.pixels.size()) / double(max_correspondences))));
+  std::erase_if(inst.pixels, [&](const Eigen::Vector2i& p) { return p.x() % coarse != 0 || p.y() % coarse != 0; });
+}
+
 Points toPoints(const std::vector<Eigen::Vector3d>& v) {
   Points p(3, Eigen::Index(v.size()));
   for (size_t i = 0; i < v.size(); ++i) p.col(Eigen::Index(i)) = v[i];
@@ -134,13 +152,7 @@ std::vector<InstanceResult> decodeInstances(const OutputMaps& maps, int width, i
     for (int v = 0; v < height; ++v)
       for (int u = 0; u < width; ++u) {
         if (cls[size_t(v) * width + u] != obj + 1) continue;
-        size_t best = 0;
-        double best_d = 1e300;
-        for (size_t k = 0; k < peaks.size(); ++k) {
-          const double du = (u - peaks[k].u) / peaks[k].w, dv = (v - peaks[k].v) / peaks[k].h, d = du * du + dv * dv;
-          if (d < best_d) best_d = d, best = k;
-        }
-        InstanceResult& inst = found[best];
+        InstanceResult& inst = found[nearestPeak(peaks, u, v)];
         if (inst.mask.empty()) inst.mask.assign(size_t(width) * height, 0);
         inst.mask[size_t(v) * width + u] = 1;
         ++inst.mask_pixels;
@@ -148,11 +160,7 @@ std::vector<InstanceResult> decodeInstances(const OutputMaps& maps, int width, i
       }
     for (InstanceResult& inst : found) {
       if (inst.mask_pixels < o.min_pixels || inst.pixels.size() < 3) continue;
-      // Large instances: a coarser grid, so that matching and pose stay within their budget.
-      if (o.max_correspondences > 0 && int64_t(inst.pixels.size()) > o.max_correspondences) {
-        const int coarse = step * int(std::ceil(std::sqrt(double(inst.pixels.size()) / double(o.max_correspondences))));
-        std::erase_if(inst.pixels, [&](const Eigen::Vector2i& p) { return p.x() % coarse != 0 || p.y() % coarse != 0; });
-      }
+      thinToBudget(inst, step, o.max_correspondences);
       inst.object = obj;
       out.push_back(std::move(inst));
     }
@@ -211,24 +219,13 @@ InstanceResult decodeView(const InstanceView& view, int width, int height, const
     for (int u = u0; u <= u1; ++u) {
       maps.sample(u, v, 0, C + 1, logits.data());
       if (std::max_element(logits.begin(), logits.end()) - logits.begin() != view.object + 1) continue;
-      if (peaks.size() > 1) {
-        size_t best = 0;
-        double best_d = 1e300;
-        for (size_t k = 0; k < peaks.size(); ++k) {
-          const double du = (u - peaks[k].u) / peaks[k].w, dv = (v - peaks[k].v) / peaks[k].h, d = du * du + dv * dv;
-          if (d < best_d) best_d = d, best = k;
-        }
-        if (best != own) continue;
-      }
+      if (peaks.size() > 1 && nearestPeak(peaks, u, v) != own) continue;
       if (inst.mask.empty()) inst.mask.assign(size_t(width) * height, 0);
       inst.mask[size_t(v) * width + u] = 1;
       ++inst.mask_pixels;
       if (u % step == 0 && v % step == 0) inst.pixels.emplace_back(u, v);
     }
-  if (o.max_correspondences > 0 && int64_t(inst.pixels.size()) > o.max_correspondences) {
-    const int coarse = step * int(std::ceil(std::sqrt(double(inst.pixels.size()) / double(o.max_correspondences))));
-    std::erase_if(inst.pixels, [&](const Eigen::Vector2i& p) { return p.x() % coarse != 0 || p.y() % coarse != 0; });
-  }
+  thinToBudget(inst, step, o.max_correspondences);
   return inst;
 }
 
