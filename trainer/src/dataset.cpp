@@ -314,21 +314,19 @@ Sample makeSample(const ImageRecord& r, const TrainingSet& set, const AugmentOpt
   const double s = view.scale, tx = view.tx, ty = view.ty;
   cv::Mat M = (cv::Mat_<double>(2, 3) << s, 0, tx, 0, s, ty);
   if (flip) M = (cv::Mat_<double>(2, 3) << -s, 0, o.width - 1 - tx, 0, s, ty);
-  cv::Mat warped;
+  // A far crop warps a reduced image (area-averaged, as a sensor would): image pixel x is
+  // reduced pixel (x + 0.5) / k - 0.5, so input = M (k x_reduced + (k - 1) / 2).
+  cv::Mat source = bgr, source_to_input = M;
   if (far_factor > 1) {
-    // Reduce (area-averaged, as a sensor would), then warp the reduced image: image pixel x is
-    // reduced pixel (x + 0.5) / k - 0.5, so input = M (k x_reduced + (k - 1) / 2).
-    cv::Mat reduced;
-    const double k = far_factor;
-    cv::resize(bgr, reduced, cv::Size(std::max(1, int(std::lround(bgr.cols / k))), std::max(1, int(std::lround(bgr.rows / k)))), 0, 0, cv::INTER_AREA);
-    const double kx = double(bgr.cols) / reduced.cols, ky = double(bgr.rows) / reduced.rows;
-    cv::Mat Mr = M.clone();
-    Mr.at<double>(0, 0) = M.at<double>(0, 0) * kx, Mr.at<double>(0, 2) = M.at<double>(0, 2) + M.at<double>(0, 0) * (kx - 1) / 2;
-    Mr.at<double>(1, 1) = M.at<double>(1, 1) * ky, Mr.at<double>(1, 2) = M.at<double>(1, 2) + M.at<double>(1, 1) * (ky - 1) / 2;
-    cv::warpAffine(reduced, warped, Mr, cv::Size(o.width, o.height), cv::INTER_LINEAR, cv::BORDER_CONSTANT, cv::Scalar(kPadBgr[0], kPadBgr[1], kPadBgr[2]));
-  } else {
-    cv::warpAffine(bgr, warped, M, cv::Size(o.width, o.height), cv::INTER_LINEAR, cv::BORDER_CONSTANT, cv::Scalar(kPadBgr[0], kPadBgr[1], kPadBgr[2]));
+    cv::resize(bgr, source, cv::Size(std::max(1, int(std::lround(bgr.cols / far_factor))), std::max(1, int(std::lround(bgr.rows / far_factor)))), 0, 0,
+               cv::INTER_AREA);
+    const double kx = double(bgr.cols) / source.cols, ky = double(bgr.rows) / source.rows;
+    source_to_input = M.clone();
+    source_to_input.at<double>(0, 0) = M.at<double>(0, 0) * kx, source_to_input.at<double>(0, 2) = M.at<double>(0, 2) + M.at<double>(0, 0) * (kx - 1) / 2;
+    source_to_input.at<double>(1, 1) = M.at<double>(1, 1) * ky, source_to_input.at<double>(1, 2) = M.at<double>(1, 2) + M.at<double>(1, 1) * (ky - 1) / 2;
   }
+  cv::Mat warped;
+  cv::warpAffine(source, warped, source_to_input, cv::Size(o.width, o.height), cv::INTER_LINEAR, cv::BORDER_CONSTANT, cv::Scalar(kPadBgr[0], kPadBgr[1], kPadBgr[2]));
   // The label of a stride-4 cell: the image pixel nearest the cell's centre (input 4i + 1.5),
   // mapped back through the view, so that a mirrored view labels the mirrored cells.
   cv::Mat inverse;
