@@ -291,11 +291,17 @@ GraspPlan planGrasp(const ObjectObservation& seen, const GripperProfile& g, cons
     a1.poses.push_back({"handoff", plan.T_world_handoff});
     const Pose carry = plan.T_world_handoff * grasp_tool.inverse();
     const Vertices carried = posed(object.vertices, carry);
-    // Arm 2 comes in sideways, towards a part or a point of the surface, its
-    // fingers closing horizontally. Of the grasps that fit and keep its fingertips clear of arm 1's
-    // jaws (their extent in that direction plus 1 cm), the one nearest the centre of mass wins: far
-    // from it the object turns out of the pads when arm 1 lets go.
+    // Arm 2 comes in sideways, towards a part or a point of the surface. Of the grasps that fit
+    // and keep its fingertips clear of arm 1's jaws (their extent in that direction plus 1 cm),
+    // the one with the lowest cost wins. The cost adds three distances: to arm 1's pads (the
+    // hand-off is blind, and a pose error moves a target in proportion to its distance from
+    // them); the lever of the object's weight about arm 2's closing axis (once arm 1 lets go, a
+    // torque about that axis is held only by the pads' spin friction); and the horizontal
+    // distance to the centre of mass. Jaws closing horizontally are tried first; only where they
+    // fit nowhere are they rolled about the approach (45, 90, 135 degrees: 90 closes vertically,
+    // on a flat flipper or a shell's rim). Rolled jaws held the armadillo less often in MuJoCo.
     const Eigen::Vector3d pads = plan.T_world_handoff.translation();
+    const Eigen::Vector3d centre = carry * centroid;
     const Eigen::Vector3d x1 = plan.T_world_handoff.linear().col(0), y1 = plan.T_world_handoff.linear().col(1);
     std::vector<std::pair<std::string, Eigen::Vector3d>> targets;
     for (const PartObservation& p : object.parts) targets.push_back({p.name, carry * p.position});
@@ -312,40 +318,52 @@ GraspPlan planGrasp(const ObjectObservation& seen, const GripperProfile& g, cons
         next = far;
       }
     }
-    GraspCandidate& c2 = plan.handoff_grasp;
-    bool found = false;
-    std::string why;
-    for (const auto& [name, q] : targets) {
-      Eigen::Vector3d d = q - pads;
-      d.z() = 0;
-      if (d.norm() < 1e-6) continue;
-      d.normalize();
+    auto handoffCandidate = [&](const std::string& name, const Eigen::Vector3d& q, const Eigen::Vector3d& d, double roll_deg) {
+      const double roll = roll_deg * M_PI / 180.0;
       GraspCandidate c;
       c.target = name;
       c.point = q;
       c.confidence = object.score;
-      c.B.linear().col(0) = z_w;          // pads' width vertical,
-      c.B.linear().col(1) = d.cross(z_w);  // fingers closing horizontally,
-      c.B.linear().col(2) = d;            // coming in along -d
+      const Eigen::Vector3d closing = std::cos(roll) * d.cross(z_w) + std::sin(roll) * z_w;  // roll 0: horizontal
+      c.B.linear().col(0) = closing.cross(d);  // the pads' width
+      c.B.linear().col(1) = closing;
+      c.B.linear().col(2) = d;  // coming in along -d
       c.B.translation() = q;
       fitPads(c, carried, g, o, std::nullopt);
       const double reach1 = std::abs(d.dot(x1)) * 0.5 * g.finger_width_m + std::abs(d.dot(y1)) * (0.5 * g.max_aperture_m + g.finger_thickness_m);
-      const double tips = (toolAt(c, 0).translation() - pads).dot(d) - 0.5 * g.finger_length_m;
+      const Eigen::Vector3d grasp_at = toolAt(c, 0).translation();
+      const double tips = (grasp_at - pads).dot(d) - 0.5 * g.finger_length_m;
       if (c.fits && tips < reach1 + 0.01) {
         c.fits = false;
         c.note = "arm 2's fingertips would come within " + std::to_string(tips - reach1) + " m of arm 1's jaws";
       }
-      if (!c.fits) {
-        why += (why.empty() ? "" : "; ") + name + ": " + c.note;
-        continue;
+      if (!c.fits) return c;
+      const double lever = std::abs((centre - grasp_at).cross(z_w).dot(closing));
+      c.score = -(grasp_at - pads).norm() - lever - (centre - grasp_at).head<2>().norm();
+      if (roll_deg != 0) c.note = "jaws rolled " + std::to_string(int(roll_deg)) + " degrees (closing horizontally fits nowhere)";
+      return c;
+    };
+    GraspCandidate& c2 = plan.handoff_grasp;
+    bool found = false;
+    std::string why;  // of the horizontal jaws, per target
+    for (const std::vector<double>& rolls : {std::vector<double>{0.0}, std::vector<double>{45.0, 90.0, 135.0}}) {
+      for (const auto& [name, q] : targets) {
+        Eigen::Vector3d d = q - pads;
+        d.z() = 0;
+        if (d.norm() < 1e-6) continue;
+        d.normalize();
+        for (const double roll_deg : rolls) {
+          const GraspCandidate c = handoffCandidate(name, q, d, roll_deg);
+          if (!c.fits && roll_deg == 0) why += (why.empty() ? "" : "; ") + name + ": " + c.note;
+          if (c.fits && (!found || c.score > c2.score)) c2 = c, found = true;
+        }
       }
-      c.score = -(toolAt(c, 0).translation() - pads).norm();
-      if (!found || c.score > c2.score) c2 = c, found = true;
+      if (found) break;
     }
     if (!found) {
       plan.has_handoff = false;
       c2 = GraspCandidate{};
-      c2.note = "hand-off refused: " + (why.empty() ? std::string("no target") : why);
+      c2.note = "hand-off refused: " + (why.empty() ? std::string("no target") : why) + "; no rolled jaws fit either";
       return plan;
     }
     const Eigen::Vector3d d = c2.B.linear().col(2);

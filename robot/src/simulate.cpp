@@ -93,17 +93,30 @@ std::vector<std::vector<Eigen::Vector3d>> convexPieces(const Vertices& v, const 
     for (int c = 0; c < k; ++c)
       if (count[size_t(c)]) centres[size_t(c)] = sum[size_t(c)] / count[size_t(c)];
   }
+  // A piece holds its vertices and every vertex of a face it shares with another piece, so that
+  // neighbouring hulls overlap across that face: a coarse mesh's faces are wider than a pad, and
+  // hulls of the vertices alone would leave a gap between pieces that a jaw closes through.
+  std::vector<std::vector<Eigen::Index>> members(static_cast<size_t>(k));
+  for (Eigen::Index i = 0; i < n; ++i) members[size_t(label[size_t(i)])].push_back(i);
+  for (Eigen::Index i = 0; i < f.rows(); ++i)
+    for (int j = 0; j < 3; ++j) {
+      const int c = label[size_t(f(i, j))];
+      for (int l = 0; l < 3; ++l)
+        if (label[size_t(f(i, l))] != c) members[size_t(c)].push_back(f(i, l));
+    }
   std::vector<std::vector<Eigen::Vector3d>> pieces(static_cast<size_t>(k));
-  std::vector<double> radius(size_t(k), 0);
-  for (Eigen::Index i = 0; i < n; ++i)
-    radius[size_t(label[size_t(i)])] = std::max(radius[size_t(label[size_t(i)])], (v.row(i).transpose() - centres[size_t(label[size_t(i)])]).norm());
-  for (Eigen::Index i = 0; i < n; ++i) {
-    const int c = label[size_t(i)];
-    const Eigen::Vector3d p = v.row(i).transpose();
-    pieces[size_t(c)].push_back(p);
-    const double nn = normals.row(i).norm();
-    const double inward = std::clamp(0.25 * radius[size_t(c)], 0.002, 0.01);
-    if (nn > 0) pieces[size_t(c)].push_back(p - outward * inward * normals.row(i).transpose() / nn);
+  for (size_t c = 0; c < members.size(); ++c) {
+    std::sort(members[c].begin(), members[c].end());
+    members[c].erase(std::unique(members[c].begin(), members[c].end()), members[c].end());
+    double radius = 0;
+    for (const Eigen::Index i : members[c]) radius = std::max(radius, (v.row(i).transpose() - centres[c]).norm());
+    const double inward = std::clamp(0.25 * radius, 0.002, 0.01);
+    for (const Eigen::Index i : members[c]) {
+      const Eigen::Vector3d p = v.row(i).transpose();
+      pieces[c].push_back(p);
+      const double nn = normals.row(i).norm();
+      if (nn > 0) pieces[c].push_back(p - outward * inward * normals.row(i).transpose() / nn);
+    }
   }
   // qhull refuses flat or degenerate point sets: such a piece (a patch along an edge, a corner's
   // few points) is merged into the nearest piece with some thickness in every direction.
@@ -169,13 +182,21 @@ std::string gripperXml(const std::string& name, const Pose& T, const GripperProf
   // MuJoCo's default contact softness scales with the bodies' masses: a 100 N squeeze by a light
   // finger would sink centimetres into the object. The pads' and the object's contacts get a
   // stiffness of their own (negative solref: N/m and N s/m), about 3 mm of give at 100 N.
+  // Each pad is a grid of tiles: MuJoCo 2.2 makes one contact per pair of convex geoms, and a pad
+  // touching the object at a single point would hold no torque across its face (a part held off
+  // its centre of mass would turn out of the jaws); tiles touch at several points, as a pad's area
+  // does.
+  constexpr int kTilesAcross = 2, kTilesAlong = 3;
   for (const char* side : {"l", "r"}) {
     const double sign = side[0] == 'l' ? 1 : -1;
     s << "  <body name='" << name << "_" << side << "' pos='0 " << sign * (a + t) << " 0'>\n"
-      << "    <joint name='" << name << "_" << side << "' type='slide' axis='0 " << -sign << " 0' range='0 " << a << "' damping='40'/>\n"
-      << "    <geom type='box' size='" << w << " " << t << " " << L << "' mass='0.3' condim='6' priority='1' solimp='0.95 0.99 0.001' friction='" << mu << " 0.05 0.002'"
-      << " solref='0.004 1' rgba='.8 .5 .1 1'/>\n"
-      << "  </body>\n";
+      << "    <joint name='" << name << "_" << side << "' type='slide' axis='0 " << -sign << " 0' range='0 " << a << "' damping='40'/>\n";
+    for (int i = 0; i < kTilesAcross; ++i)
+      for (int k = 0; k < kTilesAlong; ++k)
+        s << "    <geom type='box' size='" << w / kTilesAcross << " " << t << " " << L / kTilesAlong << "' pos='" << -w + (2 * i + 1) * w / kTilesAcross << " 0 "
+          << -L + (2 * k + 1) * L / kTilesAlong << "' mass='" << 0.3 / (kTilesAcross * kTilesAlong)
+          << "' condim='6' priority='1' solimp='0.95 0.99 0.001' friction='" << mu << " 0.05 0.002' solref='0.004 1' rgba='.8 .5 .1 1'/>\n";
+    s << "  </body>\n";
   }
   s << "</body>\n";
   return s.str();
@@ -211,6 +232,9 @@ SimResult simulateGrasp(const GraspPlan& plan, const SimObject& object, const Gr
   std::ostringstream x;
   x << "<mujoco model='canomap grasp'>\n"
     << "<compiler autolimits='true'/>\n"
+    // Room for the contacts of two grippers' tiled pads on many pieces (MuJoCo 2.2 drops the
+    // contacts that do not fit, with a warning, and a grasp then slips for no physical reason).
+    << "<size njmax='6000' nconmax='1500'/>\n"
     << "<option timestep='" << o.timestep_s << "' gravity='0 0 -9.81' cone='elliptic' impratio='10' noslip_iterations='3'/>\n"
     << "<asset>\n";
   for (size_t i = 0; i < pieces.size(); ++i) {
@@ -261,6 +285,8 @@ SimResult simulateGrasp(const GraspPlan& plan, const SimObject& object, const Gr
   const int g1 = m->body_mocapid[mj_name2id(m, mjOBJ_BODY, "g1_arm")];
   const int g2 = two ? m->body_mocapid[mj_name2id(m, mjOBJ_BODY, "g2_arm")] : -1;
   const int j1 = mj_name2id(m, mjOBJ_JOINT, "g1_l");
+  const int j2 = two ? mj_name2id(m, mjOBJ_JOINT, "g2_l") : j1;
+  const int grip_body[2] = {mj_name2id(m, mjOBJ_BODY, "g1"), two ? mj_name2id(m, mjOBJ_BODY, "g2") : -1};
   const double closed = 0.5 * g.max_aperture_m;  // actuator target: the pads meet (force-limited)
 
   auto setMocap = [&](int id, const Pose& T) {
@@ -269,21 +295,37 @@ SimResult simulateGrasp(const GraspPlan& plan, const SimObject& object, const Gr
     d->mocap_quat[4 * id] = q.w(), d->mocap_quat[4 * id + 1] = q.x(), d->mocap_quat[4 * id + 2] = q.y(), d->mocap_quat[4 * id + 3] = q.z();
   };
   Pose at1 = plan.arm1.poses.front().second, at2 = two ? plan.arm2.poses.front().second : Pose::Identity();
-  // Moves arm `which` to T over `seconds` (linear in position; the arms keep their orientation).
+  // Moves arm `which` to T over `seconds` along a straight line with a minimum-jerk profile (an
+  // arm accelerates and brakes; a jump to full speed would shake the object out of the jaws). The
+  // arms keep their orientation.
   auto run = [&](double seconds, int which, const Pose* T) {
     const Pose from = which == 1 ? at1 : at2;
     const int steps = std::max(1, int(std::lround(seconds / m->opt.timestep)));
     for (int s = 1; s <= steps; ++s) {
       if (T) {
         Pose now = *T;
-        now.translation() = from.translation() + (T->translation() - from.translation()) * (double(s) / steps);
+        const double u = double(s) / steps, progress = u * u * u * (10 - 15 * u + 6 * u * u);
+        now.translation() = from.translation() + (T->translation() - from.translation()) * progress;
         setMocap(which == 1 ? g1 : g2, now);
       }
       mj_step(m, d);
       if ((s & 255) == 0) throwIfInterrupted();
-      if (o.trace && s % 100 == 0)
-        std::fprintf(stderr, "t %.2f com %.3f %.3f %.3f g1 %.3f %.3f %.3f fingers %.4f %.4f ncon %d\n", d->time, com().x(), com().y(), com().z(),
-                     d->mocap_pos[3 * g1], d->mocap_pos[3 * g1 + 1], d->mocap_pos[3 * g1 + 2], d->qpos[m->jnt_qposadr[j1]], d->qpos[m->jnt_qposadr[j1 + 1]], d->ncon);
+      if (o.trace && s % 100 == 0) {
+        std::fprintf(stderr, "t %.2f com %.3f %.3f %.3f g1 %.3f %.3f %.3f fingers %.4f %.4f", d->time, com().x(), com().y(), com().z(), d->mocap_pos[3 * g1],
+                     d->mocap_pos[3 * g1 + 1], d->mocap_pos[3 * g1 + 2], d->qpos[m->jnt_qposadr[j1]], d->qpos[m->jnt_qposadr[j1 + 1]]);
+        if (two)
+          std::fprintf(stderr, " g2 %.3f %.3f %.3f fingers %.4f %.4f", d->mocap_pos[3 * g2], d->mocap_pos[3 * g2 + 1], d->mocap_pos[3 * g2 + 2],
+                       d->qpos[m->jnt_qposadr[j2]], d->qpos[m->jnt_qposadr[j2 + 1]]);
+        int touching[3] = {0, 0, 0};  // contacts of the object with the table, gripper 1, gripper 2
+        for (int c = 0; c < d->ncon; ++c) {
+          const int b1 = m->body_rootid[m->geom_bodyid[d->contact[c].geom1]], b2 = m->body_rootid[m->geom_bodyid[d->contact[c].geom2]];
+          const int other = b1 == obj ? b2 : b2 == obj ? b1 : -2;
+          if (other == 0) ++touching[0];
+          else if (other == grip_body[0]) ++touching[1];
+          else if (other == grip_body[1]) ++touching[2];
+        }
+        std::fprintf(stderr, " contacts: table %d g1 %d g2 %d\n", touching[0], touching[1], touching[2]);
+      }
     }
     if (T) (which == 1 ? at1 : at2) = *T;
     r.simulated_s = d->time;
@@ -301,11 +343,17 @@ SimResult simulateGrasp(const GraspPlan& plan, const SimObject& object, const Gr
   grip(1, false);
   if (two) grip(2, false);
   const Eigen::Vector3d start = com();
-  run(o.settle_s, 1, nullptr);
-  const double z0 = com().z();
-  if ((com() - start).norm() > o.rest_tolerance_m) {
+  // At rest: it moved little while settling and is not still moving (an object balanced on an edge
+  // tips over slowly at first).
+  constexpr double kLastStretch = 0.1;
+  run(std::max(0.0, o.settle_s - kLastStretch), 1, nullptr);
+  const Eigen::Vector3d before = com();
+  run(kLastStretch, 1, nullptr);
+  const double z0 = com().z(), speed = (com() - before).norm() / kLastStretch;
+  if ((com() - start).norm() > o.rest_tolerance_m || speed > o.rest_speed_m_s) {
     r.at_rest = false;
-    r.note = "not at rest: the object moved " + std::to_string((com() - start).norm()) + " m while settling (it needs the rest of its scene)";
+    r.note = "not at rest: the object moved " + std::to_string((com() - start).norm()) + " m while settling and moves at " + std::to_string(speed) +
+             " m/s (it needs the rest of its scene)";
     return r;
   }
   run(0.6, 1, &pose1("pregrasp"));

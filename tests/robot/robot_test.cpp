@@ -260,6 +260,41 @@ TEST(Simulate, BoxWiderThanTheApertureIsNotLifted) {
   EXPECT_LT(r.rise_m, 0.03);
 }
 
+TEST(Simulate, PaddleIsHandedOffByItsBladeWithTheJawsClosingVertically) {
+  // A paddle 3 cm thick: a handle along x (14 x 5 cm) and a blade at its +x end (10 x 20 cm).
+  // Arm 1 takes the handle from above; at the hand-off, jaws closing horizontally would have to
+  // span the blade's 20 cm, so arm 2 must roll its jaws to close vertically on the blade.
+  Vertices handle, blade;
+  Faces fh, fb;
+  box(0.14, 0.05, 0.03, handle, fh);
+  box(0.10, 0.20, 0.03, blade, fb);
+  for (Eigen::Index i = 0; i < blade.rows(); ++i) blade(i, 0) += 0.12;
+  SimObject so;
+  so.vertices.resize(handle.rows() + blade.rows(), 3);
+  so.vertices << handle, blade;
+  so.faces.resize(fh.rows() + fb.rows(), 3);
+  so.faces << fh, (fb.array() + int(handle.rows())).matrix();
+  so.T_world_obj.translation() << 0.05, -0.02, 0.015;
+  so.T_world_obj.linear() = Eigen::AngleAxisd(0.4, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  ObjectObservation o;
+  o.T_world_obj = so.T_world_obj;
+  o.vertices = posed(so.vertices, so.T_world_obj);
+  o.faces = so.faces;
+  o.parts.push_back({"handle", so.T_world_obj * Eigen::Vector3d(-0.02, 0, 0), true, 100});
+  const GripperProfile g = gripperProfile("soft-4finger");
+  GraspOptions opt;
+  opt.strategy = "part:handle";
+  const GraspPlan plan = planGrasp(o, g, opt, true);
+  ASSERT_TRUE(plan.has_handoff) << plan.handoff_grasp.note;
+  const Pose& B2 = plan.handoff_grasp.B;
+  expectRightHandedOrthonormal(B2);
+  EXPECT_GT(std::abs(B2.linear().col(1).z()), 0.99) << "arm 2's jaws should close vertically";
+  EXPECT_NEAR(plan.handoff_grasp.width_m, 0.03, 0.004);
+  const SimResult r = simulateGrasp(plan, so, g, SimOptions{});
+  EXPECT_TRUE(r.lifted) << r.note;
+  EXPECT_TRUE(r.handed_off) << r.note;
+}
+
 TEST(Simulate, GraspFiveCentimetresOffTheObjectFails) {
   const SimResult r = simulateBox({0.16, 0.05, 0.06, 0.05}, false);
   EXPECT_FALSE(r.lifted) << "rise " << r.rise_m;

@@ -17,17 +17,18 @@ struct SimObject {
 };
 
 struct SimOptions {
-  int convex_pieces = 24;   // MuJoCo collides a mesh by its convex hull: the mesh is split into
+  int convex_pieces = 96;   // MuJoCo collides a mesh by its convex hull: the mesh is split into
                             // this many pieces (k-means over its vertices), one hull each
   double timestep_s = 0.001;
-  double settle_s = 1.0;    // the object comes to rest on the table first
+  double settle_s = 1.0;    // the object comes to rest on the table first (see the two checks below)
   // Not at rest: the object moved more than this during settling (the pose it was given is not a
   // resting pose without the rest of its scene, e.g. it leant on clutter): the grasp is not run.
   double rest_tolerance_m = 0.02;
+  double rest_speed_m_s = 0.01;  // ... or still moves faster than this at the end of settling
   double hold_s = 2.0;      // held after the lift (and after the hand-off)
   double min_rise_fraction = 0.7;  // lifted: the object rose by this fraction of the lift
   std::filesystem::path xml_out;   // when set, the scene is written there (for MuJoCo's viewer)
-  bool trace = false;              // print the object's and arm 1's positions every 0.1 s (stderr)
+  bool trace = false;              // print the object's and the arms' positions and contacts every 0.1 s (stderr)
 };
 
 struct SimResult {
