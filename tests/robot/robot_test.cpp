@@ -41,12 +41,6 @@ void box(double sx, double sy, double sz, Vertices& V, Faces& F, int n = 4) {
   for (size_t i = 0; i < f.size(); ++i) F.row(Eigen::Index(i)) = f[i].transpose();
 }
 
-Vertices posed(const Vertices& V, const Pose& T) {
-  Vertices out(V.rows(), 3);
-  for (Eigen::Index i = 0; i < V.rows(); ++i) out.row(i) = (T * Eigen::Vector3d(V.row(i))).transpose();
-  return out;
-}
-
 void expectRightHandedOrthonormal(const Pose& B) {
   const Eigen::Matrix3d R = B.linear();
   EXPECT_LT((R.transpose() * R - Eigen::Matrix3d::Identity()).norm(), 1e-9);
@@ -100,14 +94,10 @@ TEST(Grasp, DegenerateAxisFallsBackToTheObjectsYAxis) {
 }
 
 ObjectObservation boxObservation(double sx, double sy, double sz, const Pose& T_world_obj) {
-  ObjectObservation o;
-  o.T_world_obj = T_world_obj;
   Vertices V;
   Faces F;
   box(sx, sy, sz, V, F);
-  o.vertices = posed(V, T_world_obj);
-  o.faces = F;
-  return o;
+  return observeObject(T_world_obj, V, F, 1.0);
 }
 
 TEST(Grasp, FitCheckMeasuresTheWidthAcrossTheClosingDirection) {
@@ -224,10 +214,7 @@ SimResult simulateBox(const BoxCase& b, bool handoff, const char* gripper = "rob
   // The plan is made for the box where it is, or for one moved by offset_y (perception's error).
   Pose seen = T;
   seen.translation() += T.linear() * Eigen::Vector3d(0, b.offset_y, 0);
-  ObjectObservation o;
-  o.T_world_obj = seen;
-  o.vertices = posed(so.vertices, seen);
-  o.faces = so.faces;
+  const ObjectObservation o = observeObject(seen, so.vertices, so.faces, 1.0);
   const GripperProfile g = gripperProfile(gripper);
   GraspOptions opt;
   const GraspPlan plan = planGrasp(o, g, opt, handoff);
@@ -249,10 +236,7 @@ TEST(Simulate, BoxWiderThanTheApertureIsNotLifted) {
   SimObject so;
   box(0.16, 0.10, 0.06, so.vertices, so.faces);
   so.T_world_obj = T;
-  ObjectObservation o;
-  o.T_world_obj = T;
-  o.vertices = posed(so.vertices, T);
-  o.faces = so.faces;
+  const ObjectObservation o = observeObject(T, so.vertices, so.faces, 1.0);
   GraspOptions opt;
   GraspPlan plan = planGrasp(o, gripperProfile("soft-4finger"), opt, false);
   const SimResult r = simulateGrasp(plan, so, gripperProfile("robotiq-2f85"));
@@ -276,10 +260,7 @@ TEST(Simulate, PaddleIsHandedOffByItsBladeWithTheJawsClosingVertically) {
   so.faces << fh, (fb.array() + int(handle.rows())).matrix();
   so.T_world_obj.translation() << 0.05, -0.02, 0.015;
   so.T_world_obj.linear() = Eigen::AngleAxisd(0.4, Eigen::Vector3d::UnitZ()).toRotationMatrix();
-  ObjectObservation o;
-  o.T_world_obj = so.T_world_obj;
-  o.vertices = posed(so.vertices, so.T_world_obj);
-  o.faces = so.faces;
+  ObjectObservation o = observeObject(so.T_world_obj, so.vertices, so.faces, 1.0);
   o.parts.push_back({"handle", so.T_world_obj * Eigen::Vector3d(-0.02, 0, 0), true, 100});
   const GripperProfile g = gripperProfile("soft-4finger");
   GraspOptions opt;
