@@ -10,6 +10,7 @@
 #include "canomap/core/error.hpp"
 #include "canomap/core/files.hpp"
 #include "canomap/core/json_fields.hpp"
+#include "canomap/core/report_text.hpp"
 #include "wxh.hpp"
 #include "canomap/generator/generate.hpp"
 #include "canomap/inference/infer.hpp"
@@ -116,18 +117,9 @@ std::pair<int, int> parseResolution(const std::string& s, const std::string& fla
   return *wxh;
 }
 
-std::string pct(double x) {
-  if (!(x >= 0)) return "n/a";
-  char b[32];
-  std::snprintf(b, sizeof b, "%.1f%%", 100 * x);
-  return b;
-}
-std::string num(double x, const char* fmt = "%.3f") {
-  if (!(x >= 0)) return "n/a";
-  char b[32];
-  std::snprintf(b, sizeof b, fmt, x);
-  return b;
-}
+// fit.json holds -1 where a figure does not apply (no grasp run, no deformed target).
+std::string pct(double x) { return percentText(x >= 0 ? x : NAN); }
+std::string num(double x, const char* fmt = "%.3f") { return numberText(x >= 0 ? x : NAN, fmt); }
 
 }  // namespace
 

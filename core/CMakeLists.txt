@@ -20,6 +20,7 @@ add_library(canomap_core
   src/npy.cpp
   src/plot.cpp
   src/progress.cpp
+  src/report_text.cpp
   src/threads.cpp
   ${CMAKE_CURRENT_BINARY_DIR}/version.cpp)
 target_include_directories(canomap_core PUBLIC include PRIVATE src)

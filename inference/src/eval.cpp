@@ -21,6 +21,7 @@
 #include "canomap/core/kdtree.hpp"
 #include "canomap/core/plot.hpp"
 #include "canomap/core/progress.hpp"
+#include "canomap/core/report_text.hpp"
 #include "canomap/inference/infer.hpp"
 #include "canomap/robot/grasp.hpp"
 #include "canomap/robot/simulate.hpp"
@@ -108,18 +109,8 @@ double fraction(const std::vector<double>& v, double below) {
   return double(std::count_if(v.begin(), v.end(), [&](double e) { return e < below; })) / double(v.size());
 }
 
-std::string pct(double f) {
-  char b[32];
-  if (std::isnan(f)) return "-";
-  std::snprintf(b, sizeof b, "%.1f%%", 100 * f);
-  return b;
-}
-std::string num(double v, const char* fmt = "%.1f") {
-  char b[32];
-  if (std::isnan(v) || std::isinf(v)) return "-";
-  std::snprintf(b, sizeof b, fmt, v);
-  return b;
-}
+std::string pct(double f) { return percentText(f); }
+std::string num(double v, const char* fmt = "%.1f") { return numberText(v, fmt); }
 
 // Parts to score when no parts.json is given: six surface patches, the vertices within 10% of
 // the diameter (geodesic) of the extreme vertex along each canonical axis.
