@@ -13,6 +13,7 @@
 #include "canomap/core/frame_spec.hpp"
 #include "canomap/core/image.hpp"
 #include "canomap/core/json_fields.hpp"
+#include "canomap/inference/deformation.hpp"
 #include "canomap/robot/simulate.hpp"
 #include "canomap/trainer/model_file.hpp"
 
@@ -202,13 +203,17 @@ int runGraspCommand(GraspArgs& a) {
     extrinsics_info = {{"source", a.extrinsics}};
   }
 
-  ObjectObservation obs = observeObject(T_world_cam * T_cam_obj, mo->vertices, mo->faces, inst.at("object").value("score", 1.0));
+  // A deformed object (infer's deformation field): the grasp is planned on the mesh it gives.
+  const DeformationField deformation = deformationFromJson(inst.value("deformation", json(nullptr)), poses_file, field + ".deformation");
+  const Vertices shape = deformation.shapeInObjectFrame(mo->vertices, T_cam_obj);
+  ObjectObservation obs = observeObject(T_world_cam * T_cam_obj, shape, mo->faces, inst.at("object").value("score", 1.0));
   for (const json& p : inst.value("parts", json::array())) {
     PartObservation po;
     po.name = p.at("name").get<std::string>();
     po.position = T_world_cam * poseFromJson4x4(p.at("T_cam_part"), poses_file, field + ".parts").translation();
     po.visible = p.value("visible", true);
     po.correspondences = p.value("n_correspondences", 0);
+    po.seen_through = p.value("seen_through", 0.0);
     obs.parts.push_back(po);
   }
 

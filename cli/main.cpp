@@ -214,6 +214,7 @@ int main(int argc, char** argv) {
     c->add_option("--ransac-iterations", p.ransac_iterations, "Most minimal samples per RANSAC")->check(CLI::Range(1, 1000000))->capture_default_str();
     c->add_flag("!--no-icp", p.icp, "Skip the point-to-plane ICP refinement against depth");
     c->add_flag("!--no-mirror", p.mirror, "Do not test the symmetry-mapped matches");
+    c->add_flag("!--no-deformation", p.deformation, "Take every object as rigid: no deformation field, parts and grasps follow the rigid pose");
     c->add_option("--pixel-step", p.pixel_step, "Match every n-th pixel (0: one per network input pixel)")->check(CLI::Range(0, 64))->capture_default_str();
     c->add_option("--max-correspondences", p.max_correspondences, "Sample a larger instance on a coarser grid (0: every sampled pixel)")
         ->check(CLI::NonNegativeNumber)->capture_default_str();

@@ -1,4 +1,5 @@
 add_library(canomap_inference
+  src/deformation.cpp
   src/estimator.cpp
   src/eval.cpp
   src/frames.cpp

@@ -1,6 +1,7 @@
 #include "estimator.hpp"
 
 #include "canomap/parts/parts.hpp"
+#include "canomap/inference/deformation.hpp"
 
 #include <Eigen/Eigenvalues>
 #include <algorithm>
@@ -93,6 +94,20 @@ Points toPoints(const std::vector<Eigen::Vector3d>& v) {
   Points p(3, Eigen::Index(v.size()));
   for (size_t i = 0; i < v.size(); ++i) p.col(Eigen::Index(i)) = v[i];
   return p;
+}
+
+// The instance's depth points on its sampling grid, at most 1500 of them, evenly spread (for ICP
+// more add time, not accuracy).
+std::vector<Eigen::Vector3d> depthCloud(const InstanceResult& inst, const Frame& frame) {
+  constexpr size_t kPoints = 1500;
+  std::vector<Eigen::Vector3d> cloud;
+  const size_t stride = std::max<size_t>(1, inst.pixels.size() / kPoints);
+  for (size_t i = 0; i < inst.pixels.size(); i += stride) {
+    const Eigen::Vector2i px = inst.pixels[i];
+    const double z = frame.depth_m.at(px.x(), px.y());
+    if (z > 0 && std::isfinite(z)) cloud.push_back(z * frame.camera.rayDirection(px.x(), px.y()));
+  }
+  return cloud;
 }
 
 // The rotation of a part can be fitted when its matched model points span a plane, not a line.
@@ -416,16 +431,8 @@ FrameResult Estimator::solve(const Frame& frame, const Prediction& prediction, c
           inliers = best.inliers;
           inst.rms_m = best.rms_m;
           if (o.icp) {
-            // Every depth pixel of the instance's mask, on the sampling grid, against the mesh.
-            // At most kIcpPoints of them, evenly spread: more add time, not accuracy.
-            constexpr size_t kIcpPoints = 1500;
-            std::vector<Eigen::Vector3d> cloud;
-            const size_t stride = std::max<size_t>(1, inst.pixels.size() / kIcpPoints);
-            for (size_t i = 0; i < inst.pixels.size(); i += stride) {
-              const Eigen::Vector2i px = inst.pixels[i];
-              const double z = frame.depth_m.at(px.x(), px.y());
-              if (z > 0 && std::isfinite(z)) cloud.push_back(z * frame.camera.rayDirection(px.x(), px.y()));
-            }
+            // The instance's depth points against the mesh.
+            const std::vector<Eigen::Vector3d> cloud = depthCloud(inst, frame);
             IcpOptions io;
             io.max_distance_m = 2 * threshold;
             int pairs = 0;
@@ -444,6 +451,36 @@ FrameResult Estimator::solve(const Frame& frame, const Prediction& prediction, c
     inst.mirrored = use_mirror;
     inst.inliers = int(inliers.size());
     inst.score = inst.correspondences > 0 ? double(inst.inliers) / inst.correspondences : 0;
+
+    // A deformed object: where the rigid pose leaves many matches unexplained, a field of local
+    // rigid fits says where each region of the mesh went (parts and grasps follow it).
+    if (inst.ok && o.deformation && !o.paper && !inst.rgb_only) {
+      const std::vector<Eigen::Vector3d>& m = use_mirror ? mirror_pts : model_pts;
+      DeformationOptions dopt;
+      dopt.seed = o.seed + 2;
+      const DeformationFit fit = fitDeformation(m, observed, inst.T_cam_obj, object.vertices, object.diameter_m, threshold, dopt);
+      inst.deformation_inliers = fit.inliers;
+      inst.rigid_inliers = fit.rigid_inliers;
+      if (!fit.field.empty()) {
+        // The matches are the network's word; the depth image is the camera's. The field is kept
+        // only if its mesh also lies on clearly more of the instance's depth points than the rigid
+        // pose's mesh does (wrong but mutually consistent matches move regions off the surface).
+        const std::vector<Eigen::Vector3d> cloud = depthCloud(inst, frame);
+        auto on_surface = [&](const PointKdTree& tree, const Pose& T) {
+          int n = 0;
+          double d2 = 0;
+          for (const Eigen::Vector3d& p : cloud) {
+            tree.nearest(T * p, &d2);
+            n += d2 < 0.25 * threshold * threshold;
+          }
+          return n;
+        };
+        const PointKdTree deformed(fit.field.apply(object.vertices));
+        inst.depth_agreement_rigid = on_surface(*trees_[size_t(inst.object)], inst.T_cam_obj.inverse());
+        inst.depth_agreement_deformed = on_surface(deformed, Pose::Identity());
+        if (inst.depth_agreement_deformed > inst.depth_agreement_rigid + std::max(10.0, 0.03 * double(cloud.size()))) inst.deformation = fit.field;
+      }
+    }
 
     // Step 5: part poses from the matches whose vertices lie in each part.
     for (const Part& part : parts_[size_t(inst.object)]) {
@@ -515,10 +552,47 @@ FrameResult Estimator::solve(const Frame& frame, const Prediction& prediction, c
           pr.R_fitted = own.linear();
         }
       }
-      // Origin: the part's centroid carried by the chosen fit; orientation: the object's, as in
-      // the paper (its own fitted rotation is reported beside it).
+      // Origin: the part's centroid carried by the chosen fit (by the deformation field where the
+      // object is deformed); orientation: the object's, as in the paper (its own fitted rotation is
+      // reported beside it).
       pr.T_cam_part.linear() = inst.T_cam_obj.linear();
-      pr.T_cam_part.translation() = fitted * part.centroid;
+      if (!inst.deformation.empty() && !pr.articulated) {
+        Eigen::Vector3d c = Eigen::Vector3d::Zero();
+        for (int32_t v : part.vertices) c += inst.deformation.apply(Eigen::Vector3d(object.vertices.row(v).transpose()));
+        pr.T_cam_part.translation() = c / double(part.vertices.size());
+      } else {
+        pr.T_cam_part.translation() = fitted * part.centroid;
+      }
+      // A part no pixel matched is either hidden (behind the object, or other things) or not
+      // where the pose puts it. The depth image tells the two apart: where it shows a surface
+      // clearly behind the part's posed vertices, and nowhere near (10% of the diameter) in
+      // front of them, the camera sees through the place the part was put. The margin keeps a
+      // part that is a little off at the object's silhouette from counting as absent (missing
+      // depth says nothing).
+      if (!pr.visible && inst.ok && have_depth) {
+        const size_t stride = std::max<size_t>(1, part.vertices.size() / 200);
+        int checked = 0, through = 0;
+        for (size_t k = 0; k < part.vertices.size(); k += stride) {
+          const Eigen::Vector3d v = object.vertices.row(part.vertices[k]).transpose();
+          const Eigen::Vector3d q = inst.deformation.empty() ? Eigen::Vector3d(fitted * v) : inst.deformation.apply(v);
+          if (!(q.z() > 0)) continue;
+          const Eigen::Vector2d uv = frame.camera.project(q);
+          const double r = frame.camera.fx * 0.1 * object.diameter_m / q.z();
+          double nearest = INFINITY;  // the nearest surface in the window around the vertex
+          for (int dj = -2; dj <= 2; ++dj)
+            for (int di = -2; di <= 2; ++di) {
+              const int u = int(std::lround(uv.x() + 0.5 * di * r)), w = int(std::lround(uv.y() + 0.5 * dj * r));
+              if (u < 0 || w < 0 || u >= width || w >= height) continue;
+              const double z = frame.depth_m.at(u, w);
+              if (z > 0 && std::isfinite(z)) nearest = std::min(nearest, z);
+            }
+          if (!std::isfinite(nearest)) continue;
+          ++checked;
+          through += nearest > q.z() + threshold;
+        }
+        pr.depth_checked = checked;
+        pr.seen_through = checked ? double(through) / checked : 0.0;
+      }
       inst.parts.push_back(pr);
     }
     result.pose_ms += msSince(t0);

@@ -13,6 +13,7 @@
 #include "canomap/core/camera.hpp"
 #include "canomap/core/image.hpp"
 #include "canomap/core/kdtree.hpp"
+#include "canomap/inference/deformation.hpp"
 #include "canomap/inference/infer.hpp"
 #include "network.hpp"
 
@@ -40,6 +41,10 @@ struct PartResult {
   int inliers = 0;                     // of its own fit
   bool articulated = false;            // its own fit explains clearly more of its matches than the object's pose
   bool has_fitted_rotation = false;    // the part's correspondences are spread enough to orient it
+  // Not visible parts: of its posed vertices that project onto valid depth (depth_checked), the
+  // fraction where the depth image shows a surface clearly (the inlier threshold) behind them.
+  int depth_checked = 0;
+  double seen_through = 0;
   Eigen::Matrix3d R_fitted = Eigen::Matrix3d::Identity();
 };
 
@@ -60,6 +65,13 @@ struct InstanceResult {
   std::vector<Eigen::Vector2i> pixels;
   std::vector<int32_t> pixel_vertex;
   std::vector<PartResult> parts;
+  // Where the object is deformed (empty: rigid, T_cam_obj says where every vertex is), and the
+  // matches explained by the field and by the rigid pose when it was fitted.
+  DeformationField deformation;
+  int deformation_inliers = 0, rigid_inliers = 0;
+  // Depth points of the instance within half the inlier threshold of the mesh, rigid and as the
+  // field deforms it (when a field was fitted).
+  int depth_agreement_rigid = 0, depth_agreement_deformed = 0;
   int view = -1;  // the Prediction::views entry its mask and canonical map came from (-1: the whole image)
   double view_scale = 0;  // network input pixels per image pixel of that view
 };

@@ -54,11 +54,13 @@ struct TargetScore {
   std::vector<double> adds, add, mssd, mspd, rot_deg, trans_m;  // per variant (+inf: no estimate)
   std::vector<std::vector<double>> part_err_m;                   // per variant, per part
   std::vector<std::vector<uint8_t>> part_visible;
+  std::vector<std::string> part_names;
   std::string frame_name;
   struct GraspTrial {
     std::string strategy;
     bool inferred = true;  // poses from the model, or the ground truth
     bool planned = false, at_rest = true, lifted = false, handed_off = false;
+    std::string target, handoff_target;  // what arm 1 and arm 2 grasped (a part, mid, centre, ...)
     std::string note;
   };
   std::vector<GraspTrial> grasps;
@@ -89,6 +91,8 @@ std::vector<TargetScore::GraspTrial> graspTrials(const EvalOptions& o, const Gri
       return;
     }
     t.planned = true;
+    t.target = plan.grasp.target;
+    if (plan.has_handoff) t.handoff_target = plan.handoff_grasp.target;
     const SimResult r = simulateGrasp(plan, real, g);
     t.at_rest = r.at_rest;
     t.lifted = r.lifted;
@@ -323,6 +327,7 @@ EvalReport runEval(const EvalOptions& o) {
                                                     : mo.vertices;
         const std::vector<Part>& parts = est.parts()[size_t(t.model_obj)];
         std::vector<Eigen::Vector3d> gt_centroid;
+        for (const Part& part : parts) s.part_names.push_back(part.name);
         for (const Part& part : parts) {
           Eigen::Vector3d c = Eigen::Vector3d::Zero();
           for (int32_t v : part.vertices) c += posed_canonical.row(v).transpose();
@@ -369,9 +374,11 @@ EvalReport runEval(const EvalOptions& o) {
           std::optional<ObjectObservation> inferred;
           if (match[g] >= 0 && results[0].instances[size_t(match[g])].ok) {
             const InstanceResult& inst = results[0].instances[size_t(match[g])];
-            inferred = observeObject(spec.T_world_cam * inst.T_cam_obj, mo.vertices, mo.faces, inst.score);
+            // The mesh as the deformation field has it, where the object was found deformed.
+            const Vertices shape = inst.deformation.shapeInObjectFrame(mo.vertices, inst.T_cam_obj);
+            inferred = observeObject(spec.T_world_cam * inst.T_cam_obj, shape, mo.faces, inst.score);
             for (const PartResult& pr : inst.parts)
-              inferred->parts.push_back({pr.name, spec.T_world_cam * pr.T_cam_part.translation(), pr.visible, pr.correspondences});
+              inferred->parts.push_back({pr.name, spec.T_world_cam * pr.T_cam_part.translation(), pr.visible, pr.correspondences, pr.seen_through});
           }
           s.grasps = graspTrials(o, gripper, inferred ? &*inferred : nullptr, truth, real);
         }
@@ -532,13 +539,13 @@ EvalReport runEval(const EvalOptions& o) {
           if (st == "best" && !inf && kind == 1) report.m3_rigid_truth = lifted / nn, report.m4_rigid_truth = handed / nn;
         }
     std::ostringstream gcsv;
-    gcsv << "scene_id,im_id,gt_id,deformed,strategy,poses,planned,at_rest,lifted,handed_off,note\n";
+    gcsv << "scene_id,im_id,gt_id,deformed,strategy,poses,planned,target,handoff_target,at_rest,lifted,handed_off,note\n";
     for (const auto& sc : scores)
       for (const auto& t : sc.grasps) {
         std::string note = t.note;
         std::replace(note.begin(), note.end(), '"', '\'');
         gcsv << sc.scene_id << "," << sc.im_id << "," << sc.gt_id << "," << int(sc.deformed) << "," << t.strategy << "," << (t.inferred ? "inferred" : "truth")
-             << "," << int(t.planned) << "," << int(t.at_rest) << "," << int(t.lifted) << "," << int(t.handed_off) << ",\"" << note << "\"\n";
+             << "," << int(t.planned) << "," << t.target << "," << t.handoff_target << "," << int(t.at_rest) << "," << int(t.lifted) << "," << int(t.handed_off) << ",\"" << note << "\"\n";
       }
     writeFileAtomic(o.output / "grasps.csv", gcsv.str());
   }
@@ -625,6 +632,15 @@ EvalReport runEval(const EvalOptions& o) {
           << std::accumulate(s.part_visible[v].begin(), s.part_visible[v].end(), 0) << "," << (pe.empty() ? NAN : median(pe)) << "\n";
     }
   writeFileAtomic(o.output / "frames.csv", csv.str());
+  // Per part: where each part's predicted origin was against its true centroid.
+  std::ostringstream pcsv;
+  pcsv << "scene_id,im_id,gt_id,deformed,method,part,visible,error_m\n";
+  for (const auto& s : scores)
+    for (size_t v = 0; v < NV; ++v)
+      for (size_t k = 0; k < s.part_names.size(); ++k)
+        pcsv << s.scene_id << "," << s.im_id << "," << s.gt_id << "," << int(s.deformed) << ",\"" << variants[v].name << "\"," << s.part_names[k] << ","
+             << int(s.part_visible[v][k]) << "," << s.part_err_m[v][k] << "\n";
+  writeFileAtomic(o.output / "parts.csv", pcsv.str());
   return report;
 }
 

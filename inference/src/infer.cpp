@@ -52,6 +52,7 @@ json frameJson(const FrameRef& ref, const Frame& frame, const FrameResult& r, co
                  {"n_correspondences", p.correspondences},
                  {"inliers", p.inliers},
                  {"articulated", p.articulated}};
+      if (p.depth_checked > 0) pj["seen_through"] = p.seen_through;
       if (p.has_fitted_rotation) {
         Pose fitted = p.T_cam_part;
         fitted.linear() = p.R_fitted;
@@ -74,12 +75,16 @@ json frameJson(const FrameRef& ref, const Frame& frame, const FrameResult& r, co
     if (inst.rgb_only) object["rms_px"] = inst.rms_px;
     else object["rms_m"] = inst.rms_m;
     if (inst.icp_rms_m >= 0) object["icp_rms_m"] = inst.icp_rms_m;
+    if (inst.ok && !inst.rgb_only && inst.deformation_inliers > 0)
+      object["deformation_check"] = {{"inliers_rigid", inst.rigid_inliers}, {"inliers_deformed", inst.deformation_inliers},
+                                     {"depth_points_rigid", inst.depth_agreement_rigid}, {"depth_points_deformed", inst.depth_agreement_deformed}};
     instances.push_back({{"obj_id", obj_ids[size_t(inst.object)]},
                          {"object_name", est.model().objects[size_t(inst.object)].name},
                          {"mask_pixels", inst.mask_pixels},
                          {"bbox", {x0, y0, x1 - x0 + 1, y1 - y0 + 1}},
                          {"view", {{"crop", inst.view >= 0}, {"scale", inst.view_scale}}},
                          {"object", object},
+                         {"deformation", deformationToJson(inst.deformation)},
                          {"parts", parts}});
   }
   const CameraIntrinsics& c = frame.camera;

@@ -228,6 +228,16 @@ GraspPlan planGrasp(const ObjectObservation& seen, const GripperProfile& g, cons
     return object.score * (p.visible ? 1.0 : 0.5) * std::min(1.0, 0.2 + p.correspondences / 40.0);
   };
 
+  auto partCandidate = [&](const PartObservation& p) {
+    GraspCandidate c = candidate(p.name, p.position, partConfidence(p));
+    if (p.seen_through > o.max_seen_through) {
+      c.fits = false;
+      c.score = 0;
+      c.note = "not there: the depth image sees through " + std::to_string(int(std::lround(100 * p.seen_through))) + "% of where the pose puts it";
+    }
+    return c;
+  };
+
   GraspPlan base;
   const std::string& s = o.strategy;
   if (s == "mid" || s == "best") {
@@ -244,17 +254,18 @@ GraspPlan planGrasp(const ObjectObservation& seen, const GripperProfile& g, cons
     }
   }
   if (s == "highest") {
-    const PartObservation* top = nullptr;
+    const PartObservation* top = nullptr;  // of the parts that are there (the depth image does not see through them)
     for (const PartObservation& p : object.parts)
-      if (!top || p.position.z() > top->position.z()) top = &p;
+      if (p.seen_through <= o.max_seen_through && (!top || p.position.z() > top->position.z())) top = &p;
+    if (!top && !object.parts.empty()) throw InputError("", "--strategy", "highest: the depth image sees through every part's place");
     if (!top) throw InputError("", "--strategy", "highest needs parts; the poses have none (infer --parts parts.json)");
-    base.candidates.push_back(candidate(top->name, top->position, partConfidence(*top)));
+    base.candidates.push_back(partCandidate(*top));
   } else if (s.rfind("part:", 0) == 0) {
     const PartObservation* p = findPart(s.substr(5));
     if (!p) throw InputError("", "--strategy", "no part '" + s.substr(5) + "' in the poses (they have " + have + ")");
-    base.candidates.push_back(candidate(p->name, p->position, partConfidence(*p)));
+    base.candidates.push_back(partCandidate(*p));
   } else if (s == "best") {
-    for (const PartObservation& p : object.parts) base.candidates.push_back(candidate(p.name, p.position, partConfidence(p)));
+    for (const PartObservation& p : object.parts) base.candidates.push_back(partCandidate(p));
     base.candidates.push_back(candidate("centre", centroid, object.score));
   } else if (s != "mid") {
     throw InputError("", "--strategy", "'" + s + "': expected mid, highest, part:NAME or best");
@@ -304,7 +315,8 @@ GraspPlan planGrasp(const ObjectObservation& seen, const GripperProfile& g, cons
     const Eigen::Vector3d centre = carry * centroid;
     const Eigen::Vector3d x1 = plan.T_world_handoff.linear().col(0), y1 = plan.T_world_handoff.linear().col(1);
     std::vector<std::pair<std::string, Eigen::Vector3d>> targets;
-    for (const PartObservation& p : object.parts) targets.push_back({p.name, carry * p.position});
+    for (const PartObservation& p : object.parts)
+      if (p.seen_through <= o.max_seen_through) targets.push_back({p.name, carry * p.position});
     {  // and farthest-point samples of the surface: the object's ends, which parts may not cover
       std::vector<double> d2(size_t(carried.rows()), INFINITY);
       Eigen::Index next = 0;

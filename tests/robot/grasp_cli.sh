@@ -158,6 +158,43 @@ cmp -s received.script sent/arm1.script || fail "--send: the listener did not re
 # Nothing is sent without --send: no connection attempt is made (no listener, and it still succeeds).
 "$CANOMAP" grasp poses.json --bundle box --world-from-camera quat.json -o unsent >/dev/null 2>&1 || fail "grasp without --send"
 
+# A deformed box (infer's deformation field): its right half bent 90 degrees up about the top
+# edge at x = 0, so the right end stands 7 cm above where the rigid pose has it. Arm 1 is sent
+# to the right end (where infer's field puts it): on the bent mesh the pads close on the raised
+# end just below that point; on the rigid mesh there is nothing there, and they go down 10 cm
+# to the box.
+"$PYTHON" - <<'PY' || fail "bent poses"
+import json, numpy as np
+d = json.load(open("poses.json"))
+inst = d["instances"][0]
+T = np.array(inst["object"]["T_cam_obj"])
+hinge = np.array([0.0, 0.0, 0.025])
+R = np.array([[0.0, 0, -1], [0, 1, 0], [1, 0, 0]])  # +x -> +z: 90 degrees about -y
+bend = np.eye(4); bend[:3, :3] = R; bend[:3, 3] = hinge - R @ hinge
+nodes = [[x, 0.0, 0.0] for x in np.linspace(-0.09, 0.09, 10)]
+inst["deformation"] = {"nodes": nodes, "sigma_m": 0.01,
+                       "T_cam_node": [(T @ bend if x > 0 else T).tolist() for x, _, _ in nodes]}
+for p in inst["parts"]:
+    if p["name"] == "right_end":
+        P = np.array(p["T_cam_part"]); P[:3, 3] = (T @ bend @ np.array([0.09, 0, 0, 1.0]))[:3]; p["T_cam_part"] = P.tolist()
+json.dump(d, open("bent.json", "w"))
+del inst["deformation"]
+json.dump(d, open("bent_rigid.json", "w"))
+bad = json.load(open("bent.json")); bad["instances"][0]["deformation"]["nodes"][3] = [0.1, 0.2]
+json.dump(bad, open("bent_bad.json", "w"))
+PY
+"$CANOMAP" grasp bent.json --bundle box --world-from-camera extrinsics.json --strategy part:right_end -o bent > bent.log 2>&1 || fail "bent: $(cat bent.log)"
+"$CANOMAP" grasp bent_rigid.json --bundle box --world-from-camera extrinsics.json --strategy part:right_end -o bent_rigid > bent_rigid.log 2>&1 || fail "bent_rigid: $(cat bent_rigid.log)"
+"$PYTHON" - <<'PY' || fail "bent box"
+import json
+g = json.load(open("bent/grasp.json"))["grasp"]
+assert g["fits"] and abs(g["width_m"] - 0.05) < 0.008 and g["depth_m"] < 0.04 and g["clearance_m"] > 0.08, g
+rigid = json.load(open("bent_rigid/grasp.json"))["grasp"]
+assert rigid["depth_m"] > 0.08, rigid
+print(f"bent box: the raised end is grasped {g['depth_m'] * 100:.1f} cm below the point on the field's mesh",
+      f"({g['clearance_m'] * 100:.1f} cm above the table), {rigid['depth_m'] * 100:.1f} cm below it on the rigid mesh")
+PY
+
 expect_failure() { local name=$1 needle=$2; shift 2; expect_error "$name" "$needle" "$CANOMAP" grasp "$@"; }
 expect_failure not_rigid "not_rigid.json" poses.json --bundle box --world-from-camera not_rigid.json -o x1
 expect_failure no_extrinsics "missing.json" poses.json --bundle box --world-from-camera missing.json -o x2
@@ -172,6 +209,7 @@ expect_failure bad_send "--send" poses.json --bundle box --world-from-camera ext
 expect_failure refused_send "127.0.0.1:1" poses.json --bundle box --world-from-camera extrinsics.json -o x10 --send 127.0.0.1:1
 expect_failure table_without_depth "--world-from-camera" poses.json --bundle box --world-from-camera table -o x11
 head -c 100 poses.json > truncated.json
+expect_failure bad_deformation "instances[0].deformation.nodes[3]" bent_bad.json --bundle box --world-from-camera extrinsics.json -o x13
 expect_failure truncated "truncated.json" truncated.json --bundle box --world-from-camera extrinsics.json -o x12
 
 if [ $failures -ne 0 ]; then echo "$failures failure(s)"; exit 1; fi

@@ -162,6 +162,37 @@ TEST(Grasp, StrategiesPickTheExpectedPart) {
   EXPECT_THROW(planGrasp(o, g, opt, false), InputError);
 }
 
+TEST(Grasp, APartTheDepthImageSeesThroughIsNotGrasped) {
+  Pose T = Pose::Identity();
+  T.translation() << 0, 0, 0.03;
+  ObjectObservation o = boxObservation(0.3, 0.05, 0.06, T);
+  PartObservation top, end;
+  top.name = "back", top.position = Eigen::Vector3d(0.05, 0, 0.06), top.visible = false, top.seen_through = 0.8;
+  end.name = "left_hand", end.position = Eigen::Vector3d(-0.12, 0, 0.03), end.correspondences = 40;
+  o.parts = {top, end};
+  const GripperProfile g = gripperProfile("robotiq-2f85");
+  GraspOptions opt;
+  opt.strategy = "highest";  // the highest of the parts that are there
+  EXPECT_EQ(planGrasp(o, g, opt, false).grasp.target, "left_hand");
+  opt.strategy = "best";
+  const GraspPlan p = planGrasp(o, g, opt, false);
+  for (const auto& c : p.candidates)
+    if (c.target == "back") {
+      EXPECT_FALSE(c.fits);
+      EXPECT_NE(c.note.find("sees through 80%"), std::string::npos) << c.note;
+    }
+  EXPECT_NE(p.grasp.target, "back");
+  opt.strategy = "part:back";
+  try {
+    planGrasp(o, g, opt, false);
+    FAIL() << "a part the depth image sees through was grasped";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("not there"), std::string::npos) << e.what();
+  }
+  o.parts[0].seen_through = 0.3;  // mostly hidden behind something: still a target
+  EXPECT_EQ(planGrasp(o, g, opt, false).grasp.target, "back");
+}
+
 TEST(Grasp, TablePlaneFromASyntheticDepthImage) {
   // A camera 0.8 m from a table, tilted 40 degrees; a 10 cm box on the table.
   CameraIntrinsics K;

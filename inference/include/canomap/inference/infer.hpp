@@ -35,6 +35,9 @@ struct PoseOptions {
   // mask and canonical map (false: the whole image's maps only).
   bool instance_crops = true;
   int min_pixels = 40;       // smaller instances are dropped
+  // Fit a deformation field (inference/deformation.hpp) where the rigid pose leaves many matches
+  // unexplained; parts and grasps then follow it (with depth, default method only).
+  bool deformation = true;
   int part_min_correspondences = 12;  // a part with fewer matched pixels is reported not visible
   uint64_t seed = 0;
 };

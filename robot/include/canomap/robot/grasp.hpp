@@ -41,6 +41,9 @@ struct PartObservation {
   Eigen::Vector3d position = Eigen::Vector3d::Zero();  // world
   bool visible = true;
   int correspondences = 0;
+  // Of a part no pixel matched: the fraction of it the depth image sees through (infer's
+  // seen_through). Above GraspOptions::max_seen_through it is not grasped: it is not there.
+  double seen_through = 0;
 };
 
 // One object as perception reports it, in the world frame.
@@ -66,6 +69,7 @@ struct GraspOptions {
   double fit_margin_m = 0.005;   // the width must be under the aperture by this much
   double table_clearance_m = 0.004;  // fingertips stay this far above the table
   double degenerate_deg = 20;    // x_o within this angle of vertical: use the object's y axis
+  double max_seen_through = 0.5; // parts the depth image sees through more than this are not grasped
   Eigen::Vector3d handoff_position{0.0, 0.0, 0.35};  // world: where arm 1 presents the object
 };
 
