@@ -10,6 +10,7 @@
 
 #include <Eigen/Eigenvalues>
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
@@ -298,6 +299,18 @@ SimResult simulateGrasp(const GraspPlan& plan, const SimObject& object, const Gr
   // Moves arm `which` to T over `seconds` along a straight line with a minimum-jerk profile (an
   // arm accelerates and brakes; a jump to full speed would shake the object out of the jaws). The
   // arms keep their orientation.
+  // Contacts of the object with the table, gripper 1 and gripper 2.
+  auto touching = [&] {
+    std::array<int, 3> n{0, 0, 0};
+    for (int c = 0; c < d->ncon; ++c) {
+      const int b1 = m->body_rootid[m->geom_bodyid[d->contact[c].geom1]], b2 = m->body_rootid[m->geom_bodyid[d->contact[c].geom2]];
+      const int other = b1 == obj ? b2 : b2 == obj ? b1 : -2;
+      if (other == 0) ++n[0];
+      else if (other == grip_body[0]) ++n[1];
+      else if (other == grip_body[1]) ++n[2];
+    }
+    return n;
+  };
   auto run = [&](double seconds, int which, const Pose* T) {
     const Pose from = which == 1 ? at1 : at2;
     const int steps = std::max(1, int(std::lround(seconds / m->opt.timestep)));
@@ -316,15 +329,8 @@ SimResult simulateGrasp(const GraspPlan& plan, const SimObject& object, const Gr
         if (two)
           std::fprintf(stderr, " g2 %.3f %.3f %.3f fingers %.4f %.4f", d->mocap_pos[3 * g2], d->mocap_pos[3 * g2 + 1], d->mocap_pos[3 * g2 + 2],
                        d->qpos[m->jnt_qposadr[j2]], d->qpos[m->jnt_qposadr[j2 + 1]]);
-        int touching[3] = {0, 0, 0};  // contacts of the object with the table, gripper 1, gripper 2
-        for (int c = 0; c < d->ncon; ++c) {
-          const int b1 = m->body_rootid[m->geom_bodyid[d->contact[c].geom1]], b2 = m->body_rootid[m->geom_bodyid[d->contact[c].geom2]];
-          const int other = b1 == obj ? b2 : b2 == obj ? b1 : -2;
-          if (other == 0) ++touching[0];
-          else if (other == grip_body[0]) ++touching[1];
-          else if (other == grip_body[1]) ++touching[2];
-        }
-        std::fprintf(stderr, " contacts: table %d g1 %d g2 %d\n", touching[0], touching[1], touching[2]);
+        const std::array<int, 3> t = touching();
+        std::fprintf(stderr, " contacts: table %d g1 %d g2 %d\n", t[0], t[1], t[2]);
       }
     }
     if (T) (which == 1 ? at1 : at2) = *T;
@@ -384,10 +390,20 @@ SimResult simulateGrasp(const GraspPlan& plan, const SimObject& object, const Gr
   run(0.6, 1, &pose1("retreat"));
   run(1.0, 2, &plan.arm2.poses[3].second);  // arm 2 retreats with the object
   run(o.hold_s, 2, nullptr);
+  // Held by arm 2: at the end of its hold the object touches arm 2's gripper and nothing else
+  // (a centre-of-mass height would call an object that hangs low from arm 2's jaws dropped),
+  // and it is above where it rested.
   const Eigen::Vector3d c = com();
-  const double diameter = (object.vertices.colwise().maxCoeff() - object.vertices.colwise().minCoeff()).norm();
-  r.handed_off = c.z() > z0 + 0.1 && (c - at2.translation()).norm() < diameter;
-  if (!r.handed_off) r.note = "hand-off failed: the object's centre of mass ended at height " + std::to_string(c.z()) + " m";
+  const std::array<int, 3> held = touching();
+  r.handed_off = held[2] > 0 && held[0] == 0 && held[1] == 0 && c.z() > z0;
+  if (!r.handed_off) {
+    const std::array<int, 3> t = held;
+    char b[256];
+    std::snprintf(b, sizeof b, "hand-off failed: the object's centre of mass ended at height %.3f m, %.3f m from arm 2's jaws, touching %s", c.z(),
+                  (c - at2.translation()).norm(),
+                  t[1] && t[2] ? "both grippers" : t[1] ? "arm 1's gripper (it did not let go)" : t[2] ? "arm 2's gripper only" : t[0] ? "the table" : "nothing");
+    r.note = b;
+  }
   return r;
 }
 
