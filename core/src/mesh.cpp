@@ -4,6 +4,7 @@
 #include <CGAL/convex_hull_3.h>
 
 #include <algorithm>
+#include <cmath>
 
 namespace canomap {
 
@@ -67,6 +68,22 @@ double vertexDiameter(const Vertices& v) {
   for (size_t i = 0; i < hull.size(); ++i)
     for (size_t j = i + 1; j < hull.size(); ++j) best = std::max(best, (hull[i] - hull[j]).squaredNorm());
   return std::sqrt(best);
+}
+
+std::vector<Eigen::Index> farthestPoints(const Vertices& points, int count, Eigen::Index first) {
+  std::vector<Eigen::Index> taken;
+  std::vector<double> d2(size_t(points.rows()), INFINITY);
+  Eigen::Index next = first;
+  while (int(taken.size()) < count && Eigen::Index(taken.size()) < points.rows()) {
+    taken.push_back(next);
+    Eigen::Index far = 0;
+    for (Eigen::Index i = 0; i < points.rows(); ++i) {
+      d2[size_t(i)] = std::min(d2[size_t(i)], (points.row(i) - points.row(next)).squaredNorm());
+      if (d2[size_t(i)] > d2[size_t(far)]) far = i;
+    }
+    next = far;
+  }
+  return taken;
 }
 
 }  // namespace canomap

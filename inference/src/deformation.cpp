@@ -10,6 +10,11 @@
 
 namespace canomap {
 
+namespace {
+
+// Whether two poses of a mesh agree within tolerance_m at a vertex (a hinge) that lies within
+// reach_m of the regions each pose explains (model points of their matches): a bend's fold lies
+// between the part that bent and the part that did not.
 bool attached(const Pose& A, const Pose& B, const Vertices& vertices, const std::vector<Eigen::Vector3d>& near_a, const std::vector<Eigen::Vector3d>& near_b,
               double tolerance_m, double reach_m) {
   auto near = [&](const Eigen::Vector3d& v, const std::vector<Eigen::Vector3d>& pts) {
@@ -23,6 +28,8 @@ bool attached(const Pose& A, const Pose& B, const Vertices& vertices, const std:
   }
   return false;
 }
+
+}  // namespace
 
 Eigen::Vector3d DeformationField::apply(const Eigen::Vector3d& p) const {
   if (nodes.empty()) return p;
@@ -67,18 +74,9 @@ DeformationFit fitDeformation(const std::vector<Eigen::Vector3d>& model, const s
   field.sigma_m = o.sigma_fraction * diameter_m;
   {  // farthest-point samples of the mesh, from the vertex nearest its centroid
     const Eigen::Vector3d centroid = vertices.colwise().mean().transpose();
-    Eigen::Index next = 0;
-    (vertices.rowwise() - centroid.transpose()).rowwise().squaredNorm().minCoeff(&next);
-    std::vector<double> d2(size_t(vertices.rows()), INFINITY);
-    for (int k = 0; k < o.nodes && k < vertices.rows(); ++k) {
-      field.nodes.push_back(vertices.row(next).transpose());
-      Eigen::Index far = 0;
-      for (Eigen::Index i = 0; i < vertices.rows(); ++i) {
-        d2[size_t(i)] = std::min(d2[size_t(i)], (vertices.row(i).transpose() - field.nodes.back()).squaredNorm());
-        if (d2[size_t(i)] > d2[size_t(far)]) far = i;
-      }
-      next = far;
-    }
+    Eigen::Index first = 0;
+    (vertices.rowwise() - centroid.transpose()).rowwise().squaredNorm().minCoeff(&first);
+    for (Eigen::Index i : farthestPoints(vertices, o.nodes, first)) field.nodes.push_back(vertices.row(i).transpose());
   }
 
   // The motions: the rigid pose, then rigid motions of what the previous ones leave unexplained
@@ -105,7 +103,8 @@ DeformationFit fitDeformation(const std::vector<Eigen::Vector3d>& model, const s
     ropt.seed = o.seed + uint64_t(m);
     const inference::RansacResult r = inference::ransacRigid(M, X, ropt);
     if (!r.ok || int(r.inliers.size()) < o.min_extra_inliers) break;
-    for (size_t i = 0; i < N; ++i) taken[i] = taken[i] || (r.T * model[i] - observed[i]).squaredNorm() < thr2;
+    const std::vector<uint8_t> by_motion = explained(r.T);
+    for (size_t i = 0; i < N; ++i) taken[i] = taken[i] || by_motion[i];
     // A region that bent moved by a bounded rotation and stays attached to the rest: the two
     // motions agree somewhere on the mesh (the hinge). Mutually consistent wrong matches give
     // motions that do neither; they are skipped.
@@ -118,7 +117,6 @@ DeformationFit fitDeformation(const std::vector<Eigen::Vector3d>& model, const s
         if (in[i] && k++ % stride == 0) pts.push_back(model[i]);
       return pts;
     };
-    const std::vector<uint8_t> by_motion = explained(r.T);
     if (angle < o.min_bend_deg * M_PI / 180 || angle > o.max_bend_deg * M_PI / 180 ||
         !attached(T_cam_obj, r.T, vertices, region(explains[0]), region(by_motion), o.hinge_fraction * diameter_m, o.hinge_reach_fraction * diameter_m))
       continue;

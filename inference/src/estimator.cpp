@@ -387,6 +387,12 @@ FrameResult Estimator::solve(const Frame& frame, const Prediction& prediction, c
     inst.correspondences = int(model_pts.size());
     inst.rgb_only = !have_depth;
     const double threshold = o.inlier_fraction * object.diameter_m;
+    // The instance's depth points (ICP and the deformation field's check both use them).
+    std::vector<Eigen::Vector3d> cloud;
+    auto depthPoints = [&]() -> const std::vector<Eigen::Vector3d>& {
+      if (cloud.empty()) cloud = depthCloud(inst, frame);
+      return cloud;
+    };
     std::vector<int> inliers;
     bool use_mirror = false;
     if (inst.correspondences >= 3) {
@@ -431,15 +437,13 @@ FrameResult Estimator::solve(const Frame& frame, const Prediction& prediction, c
           inliers = best.inliers;
           inst.rms_m = best.rms_m;
           if (o.icp) {
-            // The instance's depth points against the mesh.
-            const std::vector<Eigen::Vector3d> cloud = depthCloud(inst, frame);
             IcpOptions io;
             io.max_distance_m = 2 * threshold;
             int pairs = 0;
             double rms = 0;
-            const Pose refined = refineIcp(object.vertices, normals_[size_t(inst.object)], *trees_[size_t(inst.object)], toPoints(cloud), inst.T_cam_obj, io, &rms, &pairs);
+            const Pose refined = refineIcp(object.vertices, normals_[size_t(inst.object)], *trees_[size_t(inst.object)], toPoints(depthPoints()), inst.T_cam_obj, io, &rms, &pairs);
             // Keep the refinement only when it did not wander off (it must keep most of its pairs).
-            if (pairs >= int(0.5 * double(cloud.size())) && (refined.translation() - inst.T_cam_obj.translation()).norm() < 2 * threshold) {
+            if (pairs >= int(0.5 * double(depthPoints().size())) && (refined.translation() - inst.T_cam_obj.translation()).norm() < 2 * threshold) {
               inst.T_cam_obj = refined;
               inst.icp_rms_m = rms;
               inst.method = "ransac+icp";
@@ -454,6 +458,7 @@ FrameResult Estimator::solve(const Frame& frame, const Prediction& prediction, c
 
     // A deformed object: where the rigid pose leaves many matches unexplained, a field of local
     // rigid fits says where each region of the mesh went (parts and grasps follow it).
+    Vertices deformed_cam;  // the mesh as the field places it (camera frame), when one is kept
     if (inst.ok && o.deformation && !o.paper && !inst.rgb_only) {
       const std::vector<Eigen::Vector3d>& m = use_mirror ? mirror_pts : model_pts;
       DeformationOptions dopt;
@@ -465,20 +470,22 @@ FrameResult Estimator::solve(const Frame& frame, const Prediction& prediction, c
         // The matches are the network's word; the depth image is the camera's. The field is kept
         // only if its mesh also lies on clearly more of the instance's depth points than the rigid
         // pose's mesh does (wrong but mutually consistent matches move regions off the surface).
-        const std::vector<Eigen::Vector3d> cloud = depthCloud(inst, frame);
         auto on_surface = [&](const PointKdTree& tree, const Pose& T) {
           int n = 0;
           double d2 = 0;
-          for (const Eigen::Vector3d& p : cloud) {
+          for (const Eigen::Vector3d& p : depthPoints()) {
             tree.nearest(T * p, &d2);
             n += d2 < 0.25 * threshold * threshold;
           }
           return n;
         };
-        const PointKdTree deformed(fit.field.apply(object.vertices));
+        Vertices field_cam = fit.field.apply(object.vertices);
         inst.depth_agreement_rigid = on_surface(*trees_[size_t(inst.object)], inst.T_cam_obj.inverse());
-        inst.depth_agreement_deformed = on_surface(deformed, Pose::Identity());
-        if (inst.depth_agreement_deformed > inst.depth_agreement_rigid + std::max(10.0, 0.03 * double(cloud.size()))) inst.deformation = fit.field;
+        inst.depth_agreement_deformed = on_surface(PointKdTree(field_cam), Pose::Identity());
+        if (inst.depth_agreement_deformed > inst.depth_agreement_rigid + std::max(10.0, 0.03 * double(depthPoints().size()))) {
+          inst.deformation = fit.field;
+          deformed_cam = std::move(field_cam);
+        }
       }
     }
 
@@ -558,7 +565,7 @@ FrameResult Estimator::solve(const Frame& frame, const Prediction& prediction, c
       pr.T_cam_part.linear() = inst.T_cam_obj.linear();
       if (!inst.deformation.empty() && !pr.articulated) {
         Eigen::Vector3d c = Eigen::Vector3d::Zero();
-        for (int32_t v : part.vertices) c += inst.deformation.apply(Eigen::Vector3d(object.vertices.row(v).transpose()));
+        for (int32_t v : part.vertices) c += deformed_cam.row(v).transpose();
         pr.T_cam_part.translation() = c / double(part.vertices.size());
       } else {
         pr.T_cam_part.translation() = fitted * part.centroid;
@@ -573,8 +580,9 @@ FrameResult Estimator::solve(const Frame& frame, const Prediction& prediction, c
         const size_t stride = std::max<size_t>(1, part.vertices.size() / 200);
         int checked = 0, through = 0;
         for (size_t k = 0; k < part.vertices.size(); k += stride) {
-          const Eigen::Vector3d v = object.vertices.row(part.vertices[k]).transpose();
-          const Eigen::Vector3d q = inst.deformation.empty() ? Eigen::Vector3d(fitted * v) : inst.deformation.apply(v);
+          const int32_t v = part.vertices[k];
+          const Eigen::Vector3d q = inst.deformation.empty() ? Eigen::Vector3d(fitted * Eigen::Vector3d(object.vertices.row(v).transpose()))
+                                                             : Eigen::Vector3d(deformed_cam.row(v).transpose());
           if (!(q.z() > 0)) continue;
           const Eigen::Vector2d uv = frame.camera.project(q);
           const double r = frame.camera.fx * 0.1 * object.diameter_m / q.z();

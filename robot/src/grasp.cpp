@@ -317,19 +317,8 @@ GraspPlan planGrasp(const ObjectObservation& seen, const GripperProfile& g, cons
     std::vector<std::pair<std::string, Eigen::Vector3d>> targets;
     for (const PartObservation& p : object.parts)
       if (p.seen_through <= o.max_seen_through) targets.push_back({p.name, carry * p.position});
-    {  // and farthest-point samples of the surface: the object's ends, which parts may not cover
-      std::vector<double> d2(size_t(carried.rows()), INFINITY);
-      Eigen::Index next = 0;
-      for (int k = 0; k < 24 && carried.rows() > 0; ++k) {
-        targets.push_back({"surface point", carried.row(next).transpose()});
-        Eigen::Index far = 0;
-        for (Eigen::Index i = 0; i < carried.rows(); ++i) {
-          d2[size_t(i)] = std::min(d2[size_t(i)], (carried.row(i) - carried.row(next)).squaredNorm());
-          if (d2[size_t(i)] > d2[size_t(far)]) far = i;
-        }
-        next = far;
-      }
-    }
+    // and farthest-point samples of the surface: the object's ends, which parts may not cover
+    for (Eigen::Index i : farthestPoints(carried, 24)) targets.push_back({"surface point", carried.row(i).transpose()});
     auto handoffCandidate = [&](const std::string& name, const Eigen::Vector3d& q, const Eigen::Vector3d& d, double roll_deg) {
       const double roll = roll_deg * M_PI / 180.0;
       GraspCandidate c;

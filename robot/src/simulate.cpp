@@ -71,16 +71,8 @@ std::vector<std::vector<Eigen::Vector3d>> convexPieces(const Vertices& v, const 
   for (Eigen::Index i = 0; i < n; ++i) signed_out += normals.row(i).dot(v.row(i) - centre.transpose());
   const double outward = signed_out >= 0 ? 1.0 : -1.0;
   k = int(std::clamp<Eigen::Index>(k, 1, std::max<Eigen::Index>(1, n / 24)));  // pieces of at least ~24 vertices
-  std::vector<Eigen::Vector3d> centres{v.row(0).transpose()};
-  std::vector<double> d2(size_t(n), INFINITY);
-  while (int(centres.size()) < k) {
-    Eigen::Index far = 0;
-    for (Eigen::Index i = 0; i < n; ++i) {
-      d2[size_t(i)] = std::min(d2[size_t(i)], (v.row(i).transpose() - centres.back()).squaredNorm());
-      if (d2[size_t(i)] > d2[size_t(far)]) far = i;
-    }
-    centres.push_back(v.row(far).transpose());
-  }
+  std::vector<Eigen::Vector3d> centres;
+  for (Eigen::Index i : farthestPoints(v, k)) centres.push_back(v.row(i).transpose());
   std::vector<int> label(size_t(n), 0);
   for (int it = 0; it < 12; ++it) {
     for (Eigen::Index i = 0; i < n; ++i) {

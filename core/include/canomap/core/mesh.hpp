@@ -49,5 +49,8 @@ void keepFaces(TriangleMesh& mesh, const std::vector<bool>& keep);
 double surfaceArea(const Vertices& v, const Faces& f);
 // Largest distance between two vertices (exact, via the convex hull).
 double vertexDiameter(const Vertices& v);
+// Farthest-point sampling: `first`, then repeatedly the point farthest from those taken (ties to
+// the lowest index); min(count, rows) indices, deterministic.
+std::vector<Eigen::Index> farthestPoints(const Vertices& points, int count, Eigen::Index first = 0);
 
 }  // namespace canomap

@@ -59,12 +59,6 @@ struct DeformationFit {
   int rigid_inliers = 0;   // the same under the rigid pose
 };
 
-// Whether two poses of a mesh agree within tolerance_m at a vertex (a hinge) that lies within
-// reach_m of the regions each pose explains (model points of their matches): a bend's fold lies
-// between the part that bent and the part that did not.
-bool attached(const Pose& A, const Pose& B, const Vertices& vertices, const std::vector<Eigen::Vector3d>& region_a,
-              const std::vector<Eigen::Vector3d>& region_b, double tolerance_m, double reach_m);
-
 // model[i] (object frame) was matched to observed[i] (camera frame); T_cam_obj is the object's
 // rigid pose; `vertices` the mesh the nodes are spread over; `threshold_m` the inlier distance.
 DeformationFit fitDeformation(const std::vector<Eigen::Vector3d>& model, const std::vector<Eigen::Vector3d>& observed, const Pose& T_cam_obj,
