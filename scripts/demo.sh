@@ -66,7 +66,7 @@ if [ -n "$POSES" ]; then
   SPEC=$FIT/heldout/train_pbr/${FRAME%_*}/canomap/specs/${FRAME#*_}.json
   echo "== canomap grasp $POSES --world-from-camera $SPEC --handoff --simulate --viz -o $OUT/grasp"
   "$CANOMAP" grasp "$POSES" --model "$FIT/model.cmap" --world-from-camera "$SPEC" --gripper soft-4finger --handoff --viz --simulate -o "$OUT/grasp" \
-    || echo "(no grasp on this frame: see $OUT/grasp and eval's grasp table for every frame)"
+    || echo "(no grasp on this frame: the error above says why; eval's grasp table has every frame)"
 else
   echo "(the object was found in no held-out frame: a longer fit is needed, DEMO_MINUTES)"
 fi

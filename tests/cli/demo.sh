@@ -62,7 +62,8 @@ grep -q "| held-out targets | M1" "$FIT/summary.md" || fail "summary table"
 if [ -d "$OUT/demo/grasp" ]; then
   [ -s "$OUT/demo/grasp/grasp.json" ] || grep -q "no grasp on this frame" "$OUT/first.log" || fail "grasp"
 else
-  grep -q "found in no held-out frame" "$OUT/first.log" || fail "no grasp folder and no reason"
+  # a refused plan writes nothing (the error says why), and the demo says so
+  grep -q -e "found in no held-out frame" -e "no grasp on this frame" "$OUT/first.log" || fail "no grasp folder and no reason"
 fi
 grep -q "== summary" "$OUT/first.log" || fail "no summary"
 
