@@ -1,5 +1,6 @@
 add_library(canomap_trainer
   src/dataset.cpp
+  src/input_view.cpp
   src/model.cpp
   src/model_file.cpp
   src/plot.cpp

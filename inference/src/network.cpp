@@ -77,11 +77,7 @@ std::vector<float> networkInput(const cv::Mat& bgr, const ModelFile& model, cons
   cv::warpAffine(bgr, warped, M, cv::Size(W, H), cv::INTER_LINEAR, cv::BORDER_CONSTANT, cv::Scalar(kPadBgr[0], kPadBgr[1], kPadBgr[2]));
   cv::cvtColor(warped, rgb, cv::COLOR_BGR2RGB);
   std::vector<float> input(size_t(3) * W * H);
-  for (int y = 0; y < H; ++y) {
-    const cv::Vec3b* row = rgb.ptr<cv::Vec3b>(y);
-    for (int x = 0; x < W; ++x)
-      for (int c = 0; c < 3; ++c) input[(size_t(c) * H + y) * W + x] = (row[x][c] / 255.f - kImageMean[c]) / kImageStd[c];
-  }
+  writeNetworkInput(rgb, input.data());
   return input;
 }
 

@@ -390,11 +390,7 @@ Sample makeSample(const ImageRecord& r, const TrainingSet& set, const AugmentOpt
   }
   const int W = o.width, H = o.height;
   out.image.resize(size_t(3) * W * H);
-  for (int y = 0; y < H; ++y) {
-    const cv::Vec3f* row = rgb.ptr<cv::Vec3f>(y);
-    for (int x = 0; x < W; ++x)
-      for (int c = 0; c < 3; ++c) out.image[(size_t(c) * H + y) * W + x] = (std::clamp(row[x][c], 0.f, 1.f) - kImageMean[c]) / kImageStd[c];
-  }
+  writeNetworkInput(rgb, out.image.data());
 
   // Targets at stride 4.
   const int w4 = W / kStride, h4 = H / kStride, C = int(set.objects.size());

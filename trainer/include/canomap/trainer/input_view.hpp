@@ -2,10 +2,17 @@
 // normalization, the padding colour, and the view of one instance (a crop around its box).
 #pragma once
 
+namespace cv {
+class Mat;
+}
+
 namespace canomap {
 
 // Network input = (RGB in [0, 1] - mean) / std, per channel (ImageNet's statistics).
 constexpr float kImageMean[3] = {0.485f, 0.456f, 0.406f}, kImageStd[3] = {0.229f, 0.224f, 0.225f};
+// The network's input planes [3, H, W] of an RGB view (channel order R, G, B): CV_8UC3 (0-255)
+// or CV_32FC3 (0-1, clamped), H x W as the view.
+void writeNetworkInput(const cv::Mat& rgb, float* planes);
 // Where a view extends past the image it is filled with the mean colour (input 0), not a
 // reflection: a reflected copy of an object would be a second object labelled background.
 constexpr double kPadBgr[3] = {255.0 * 0.406, 255.0 * 0.456, 255.0 * 0.485};
