@@ -215,6 +215,7 @@ int main(int argc, char** argv) {
     c->add_flag("!--no-icp", p.icp, "Skip the point-to-plane ICP refinement against depth");
     c->add_flag("!--no-mirror", p.mirror, "Do not test the symmetry-mapped matches");
     c->add_flag("!--no-deformation", p.deformation, "Take every object as rigid: no deformation field, parts and grasps follow the rigid pose");
+    c->add_flag("!--no-turn-check", p.turn_check, "Keep the matches' pose even where the depth image sees through it and not through a half-turn of it");
     c->add_option("--pixel-step", p.pixel_step, "Match every n-th pixel (0: one per network input pixel)")->check(CLI::Range(0, 64))->capture_default_str();
     c->add_option("--max-correspondences", p.max_correspondences, "Sample a larger instance on a coarser grid (0: every sampled pixel)")
         ->check(CLI::NonNegativeNumber)->capture_default_str();
@@ -259,6 +260,10 @@ int main(int argc, char** argv) {
   eval->add_flag("--grasp", ev.grasp, "Also grasp every target in MuJoCo with each strategy, from inferred and from true poses (M3, M4)");
   eval->add_option("--grasp-gripper", ev.grasp_gripper, "Gripper for --grasp: robotiq-2f85, soft-4finger or a JSON file")->capture_default_str();
   eval->add_option("--grasp-strategies", ev.grasp_strategies, "Strategies for --grasp (mid, highest, part:NAME, best)")->delimiter(',')->capture_default_str();
+  eval->add_option("--grasp-poses", ev.grasp_poses, "Poses to plan --grasp from: inferred, truth or both")
+      ->delimiter(',')
+      ->check(CLI::IsMember({"inferred", "truth"}))
+      ->capture_default_str();
   eval->add_flag("--quiet", ev.quiet, "No progress bar");
   add_pose_options(eval, ev.pose);
 

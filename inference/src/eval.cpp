@@ -66,6 +66,10 @@ struct TargetScore {
   std::vector<GraspTrial> grasps;
 };
 
+bool plansFrom(const EvalOptions& o, bool inferred) {
+  return std::find(o.grasp_poses.begin(), o.grasp_poses.end(), inferred ? "inferred" : "truth") != o.grasp_poses.end();
+}
+
 // Every strategy planned from the inferred observation (when there is one) and from the ground
 // truth, each plan run in MuJoCo against the real (ground-truth, possibly deformed) object.
 std::vector<TargetScore::GraspTrial> graspTrials(const EvalOptions& o, const GripperProfile& g, const ObjectObservation* inferred,
@@ -73,6 +77,7 @@ std::vector<TargetScore::GraspTrial> graspTrials(const EvalOptions& o, const Gri
   std::vector<TargetScore::GraspTrial> trials;
   for (const std::string& s : o.grasp_strategies)
     for (bool inf : {true, false}) {
+      if (!plansFrom(o, inf)) continue;
       TargetScore::GraspTrial t;
       t.strategy = s, t.inferred = inf;
       if (inf && !inferred) t.note = "no pose inferred";
@@ -508,7 +513,8 @@ EvalReport runEval(const EvalOptions& o) {
 
   if (o.grasp) {
     md << "\n## Grasps, simulated (MuJoCo)\n\nEach target planned with every strategy (robot/, gripper " << gripper.name
-       << ") from the inferred poses and from the ground truth, then run against the real object (ground-truth pose, deformed shape "
+       << ") from " << (!plansFrom(o, false) ? "the inferred poses" : !plansFrom(o, true) ? "the ground truth" : "the inferred poses and from the ground truth")
+       << ", then run against the real object (ground-truth pose, deformed shape "
           "where it is deformed): M3 = lifted 10 cm and held 2 s; M4 = then handed off to a second gripper and held 2 s after the first let go. "
           "Planned: the fit check found a grasp. Targets whose ground-truth pose is not a resting pose on the bare table (they moved more than 2 cm "
           "while settling: they leant on clutter, which the simulation leaves out) are counted apart and left out of M3 and M4.\n\n";

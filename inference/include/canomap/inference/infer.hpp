@@ -38,6 +38,11 @@ struct PoseOptions {
   // Fit a deformation field (inference/deformation.hpp) where the rigid pose leaves many matches
   // unexplained; parts and grasps then follow it (with depth, default method only).
   bool deformation = true;
+  // Check the pose against the depth image's view of its half-turns about the object's principal
+  // axes (a turtle taken head for tail); a turn replaces it only where the depth image clearly
+  // prefers it: depth points explained gained plus mesh seen through lost over turn_margin.
+  bool turn_check = true;
+  double turn_margin = 0.05;
   int part_min_correspondences = 12;  // a part with fewer matched pixels is reported not visible
   uint64_t seed = 0;
 };
@@ -83,6 +88,8 @@ struct EvalOptions {
   bool grasp = false;
   std::string grasp_gripper = "soft-4finger";  // the paper's kind of gripper
   std::vector<std::string> grasp_strategies{"mid", "highest", "best"};
+  // Plan from the inferred poses, the ground truth, or both (side by side: what perception costs).
+  std::vector<std::string> grasp_poses{"inferred", "truth"};
 };
 struct EvalReport {
   int images = 0, instances = 0;
