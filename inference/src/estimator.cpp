@@ -252,6 +252,7 @@ Estimator::Estimator(const fs::path& cmap, const fs::path& onnx, const fs::path&
   for (const ModelObject& o : model_.objects) {
     normals_.push_back(vertexNormals(o.vertices, o.faces));
     trees_.push_back(std::make_unique<PointKdTree>(o.vertices));
+    principal_.push_back(principalAxes(o.vertices));
     const Eigen::Vector3d lo = o.vertices.colwise().minCoeff(), hi = o.vertices.colwise().maxCoeff();
     std::vector<cv::Vec3b> c(size_t(o.vertex_count));
     for (int64_t i = 0; i < o.vertex_count; ++i)
@@ -452,6 +453,24 @@ FrameResult Estimator::solve(const Frame& frame, const Prediction& prediction, c
         }
       }
     }
+    // The turn check (pose.hpp): a pose the wrong way round, seen through by the depth image.
+    if (inst.ok && o.turn_check && have_depth && !o.paper && !depthPoints().empty()) {
+      const TurnCheck turn = checkTurns(inst.T_cam_obj, object.vertices, normals_[size_t(inst.object)], *trees_[size_t(inst.object)],
+                                        principal_[size_t(inst.object)], depthPoints(), frame.depth_m, frame.camera, object.diameter_m, threshold,
+                                        o.turn_margin);
+      inst.turn_on_surface = turn.on_surface;
+      inst.turn_seen_through = turn.seen_through;
+      inst.turned = turn.turned;
+      if (turn.turned >= 0) {
+        inst.T_cam_obj = turn.T;
+        inst.method += "+turn";
+        // Its inliers among the matches (fewer than the pose the matches chose: the depth overrode them).
+        const std::vector<Eigen::Vector3d>& m = use_mirror ? mirror_pts : model_pts;
+        inliers.clear();
+        for (int i = 0; i < inst.correspondences; ++i)
+          if ((turn.T * m[size_t(i)] - observed[size_t(i)]).norm() < threshold) inliers.push_back(i);
+      }
+    }
     inst.mirrored = use_mirror;
     inst.inliers = int(inliers.size());
     inst.score = inst.correspondences > 0 ? double(inst.inliers) / inst.correspondences : 0;
@@ -578,28 +597,15 @@ FrameResult Estimator::solve(const Frame& frame, const Prediction& prediction, c
       // depth says nothing).
       if (!pr.visible && inst.ok && have_depth) {
         const size_t stride = std::max<size_t>(1, part.vertices.size() / 200);
-        int checked = 0, through = 0;
+        std::vector<Eigen::Vector3d> posed_part;
         for (size_t k = 0; k < part.vertices.size(); k += stride) {
           const int32_t v = part.vertices[k];
-          const Eigen::Vector3d q = inst.deformation.empty() ? Eigen::Vector3d(fitted * Eigen::Vector3d(object.vertices.row(v).transpose()))
-                                                             : Eigen::Vector3d(deformed_cam.row(v).transpose());
-          if (!(q.z() > 0)) continue;
-          const Eigen::Vector2d uv = frame.camera.project(q);
-          const double r = frame.camera.fx * 0.1 * object.diameter_m / q.z();
-          double nearest = INFINITY;  // the nearest surface in the window around the vertex
-          for (int dj = -2; dj <= 2; ++dj)
-            for (int di = -2; di <= 2; ++di) {
-              const int u = int(std::lround(uv.x() + 0.5 * di * r)), w = int(std::lround(uv.y() + 0.5 * dj * r));
-              if (u < 0 || w < 0 || u >= width || w >= height) continue;
-              const double z = frame.depth_m.at(u, w);
-              if (z > 0 && std::isfinite(z)) nearest = std::min(nearest, z);
-            }
-          if (!std::isfinite(nearest)) continue;
-          ++checked;
-          through += nearest > q.z() + threshold;
+          posed_part.push_back(inst.deformation.empty() ? Eigen::Vector3d(fitted * Eigen::Vector3d(object.vertices.row(v).transpose()))
+                                                        : Eigen::Vector3d(deformed_cam.row(v).transpose()));
         }
-        pr.depth_checked = checked;
-        pr.seen_through = checked ? double(through) / checked : 0.0;
+        const SeenThrough st = seenThrough(posed_part, frame.depth_m, frame.camera, 0.1 * object.diameter_m, threshold);
+        pr.depth_checked = st.checked;
+        pr.seen_through = st.fraction();
       }
       inst.parts.push_back(pr);
     }

@@ -72,6 +72,12 @@ struct InstanceResult {
   // Depth points of the instance within half the inlier threshold of the mesh, rigid and as the
   // field deforms it (when a field was fitted).
   int depth_agreement_rigid = 0, depth_agreement_deformed = 0;
+  // The turn check (PoseOptions::turn_check): per hypothesis (the pose, then its half-turns about
+  // the object's principal axes 0, 1, 2, each refined by ICP) the fraction of the instance's depth
+  // points on the mesh and the fraction of the mesh the depth image sees through; `turned` is the
+  // axis whose half-turn replaced the pose (-1: none). Empty when it did not run.
+  std::vector<double> turn_on_surface, turn_seen_through;
+  int turned = -1;
   int view = -1;  // the Prediction::views entry its mask and canonical map came from (-1: the whole image)
   double view_scale = 0;  // network input pixels per image pixel of that view
 };
@@ -128,6 +134,7 @@ class Estimator {
   std::vector<std::vector<Part>> parts_;
   std::vector<Vertices> normals_;
   std::vector<std::unique_ptr<PointKdTree>> trees_;  // over each object's canonical vertices (ICP)
+  std::vector<Pose> principal_;  // per object: its centroid and principal axes (the turn check's half-turns)
   std::vector<std::vector<cv::Vec3b>> colours_;
 };
 

@@ -78,6 +78,10 @@ json frameJson(const FrameRef& ref, const Frame& frame, const FrameResult& r, co
     if (inst.ok && !inst.rgb_only && inst.deformation_inliers > 0)
       object["deformation_check"] = {{"inliers_rigid", inst.rigid_inliers}, {"inliers_deformed", inst.deformation_inliers},
                                      {"depth_points_rigid", inst.depth_agreement_rigid}, {"depth_points_deformed", inst.depth_agreement_deformed}};
+    if (!inst.turn_seen_through.empty())
+      object["turn_check"] = {{"turned_about_axis", inst.turned < 0 ? json(nullptr) : json(inst.turned)},
+                              {"depth_on_surface", inst.turn_on_surface},
+                              {"seen_through", inst.turn_seen_through}};
     instances.push_back({{"obj_id", obj_ids[size_t(inst.object)]},
                          {"object_name", est.model().objects[size_t(inst.object)].name},
                          {"mask_pixels", inst.mask_pixels},

@@ -238,4 +238,79 @@ PnpResult ransacPnp(const Points& model, const std::vector<Eigen::Vector2d>& pix
   return r;
 }
 
+SeenThrough seenThrough(const std::vector<Eigen::Vector3d>& points, const Plane<float>& depth_m, const CameraIntrinsics& camera, double window_m,
+                        double threshold) {
+  SeenThrough st;
+  const int width = depth_m.width, height = depth_m.height;
+  for (const Eigen::Vector3d& q : points) {
+    if (!(q.z() > 0)) continue;
+    const Eigen::Vector2d uv = camera.project(q);
+    const double r = camera.fx * window_m / q.z();
+    double nearest = INFINITY;  // the nearest surface in the window around the point
+    for (int dj = -2; dj <= 2; ++dj)
+      for (int di = -2; di <= 2; ++di) {
+        const int u = int(std::lround(uv.x() + 0.5 * di * r)), v = int(std::lround(uv.y() + 0.5 * dj * r));
+        if (u < 0 || v < 0 || u >= width || v >= height) continue;
+        const double z = depth_m.at(u, v);
+        if (z > 0 && std::isfinite(z)) nearest = std::min(nearest, z);
+      }
+    if (!std::isfinite(nearest)) continue;
+    ++st.checked;
+    st.through += nearest > q.z() + threshold;
+  }
+  return st;
+}
+
+Pose principalAxes(const Vertices& v) {
+  Pose axes = Pose::Identity();
+  axes.translation() = v.colwise().mean().transpose();
+  const Eigen::MatrixXd centred = v.rowwise() - axes.translation().transpose();
+  axes.linear() = Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(centred.transpose() * centred).eigenvectors();
+  if (axes.linear().determinant() < 0) axes.linear().col(2) = -axes.linear().col(2);
+  return axes;
+}
+
+TurnCheck checkTurns(const Pose& T0, const Vertices& mesh, const Vertices& normals, const PointKdTree& tree, const Pose& principal,
+                     const std::vector<Eigen::Vector3d>& depth_points, const Plane<float>& depth_m, const CameraIntrinsics& camera, double diameter,
+                     double threshold, double margin) {
+  TurnCheck check;
+  check.T = T0;
+  if (depth_points.empty()) return check;
+  const Eigen::Index stride = std::max<Eigen::Index>(1, mesh.rows() / 400);
+  const double near2 = 0.25 * threshold * threshold;
+  auto judge = [&](const Pose& T) {
+    const Pose to_object = T.inverse();
+    int on = 0;
+    double d2 = 0;
+    for (const Eigen::Vector3d& p : depth_points) {
+      tree.nearest(to_object * p, &d2);
+      on += d2 < near2;
+    }
+    std::vector<Eigen::Vector3d> posed;
+    for (Eigen::Index i = 0; i < mesh.rows(); i += stride) posed.push_back(T * Eigen::Vector3d(mesh.row(i).transpose()));
+    check.on_surface.push_back(double(on) / double(depth_points.size()));
+    check.seen_through.push_back(seenThrough(posed, depth_m, camera, 0.1 * diameter, threshold).fraction());
+  };
+  judge(T0);
+  Points cloud(3, Eigen::Index(depth_points.size()));
+  for (size_t i = 0; i < depth_points.size(); ++i) cloud.col(Eigen::Index(i)) = depth_points[i];
+  for (int axis = 0; axis < 3; ++axis) {
+    Pose turn = Pose::Identity();
+    turn.linear() = Eigen::AngleAxisd(M_PI, principal.linear().col(axis).normalized()).toRotationMatrix();
+    turn.translation() = principal.translation() - turn.linear() * principal.translation();
+    IcpOptions io;
+    io.max_distance_m = 2 * threshold;
+    const Pose T = refineIcp(mesh, normals, tree, cloud, T0 * turn, io);
+    judge(T);
+    // Better: more depth explained and less mesh seen through, together by more than the margin,
+    // and neither clearly worse (a turn that explains more depth by putting mesh where the
+    // camera sees the table, or the other way round, is no better).
+    const size_t k = check.seen_through.size() - 1, kept = size_t(check.turned + 1);
+    auto gain = [&](size_t i) { return (check.on_surface[i] - check.on_surface[0]) + (check.seen_through[0] - check.seen_through[i]); };
+    if (gain(k) > margin && gain(k) > gain(kept) && check.on_surface[k] > check.on_surface[0] - 0.01 && check.seen_through[k] < check.seen_through[0] + 0.01)
+      check.T = T, check.turned = axis;
+  }
+  return check;
+}
+
 }  // namespace canomap::inference

@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "canomap/core/camera.hpp"
+#include "canomap/core/image.hpp"
 #include "canomap/core/kdtree.hpp"
 #include "canomap/core/mesh.hpp"
 
@@ -70,5 +71,36 @@ struct PnpResult {
 // OpenCV's solvePnPRansac (then Levenberg-Marquardt on the inliers) on pixel -> model point pairs.
 PnpResult ransacPnp(const Points& model, const std::vector<Eigen::Vector2d>& pixels, const CameraIntrinsics& camera, double reprojection_px,
                     int iterations, uint64_t seed);
+
+// Of camera-frame points, how many project onto valid depth (checked) and how many of those the
+// depth image sees through: it shows a surface more than `threshold` behind the point, and
+// nothing nearer in a window of `window_m` around it. The window keeps a point a little off at
+// the object's silhouette from counting; missing depth (0) says nothing.
+struct SeenThrough {
+  int checked = 0, through = 0;
+  double fraction() const { return checked ? double(through) / checked : 0.0; }
+};
+SeenThrough seenThrough(const std::vector<Eigen::Vector3d>& points, const Plane<float>& depth_m, const CameraIntrinsics& camera, double window_m,
+                        double threshold);
+
+// The turn check. An object whose shape is nearly the same either way round (a turtle's shell,
+// head for tail) can be matched the wrong way round by the network, consistently enough for
+// RANSAC; the depth image then shows the table where the pose puts the head. Each half-turn of
+// T about the object's principal axes (`principal`: their origin, the centroid, and directions
+// as columns, object frame), refined by ICP towards `depth_points` (the instance's, camera
+// frame), replaces T if it is better by more than `margin` (and better than any other turn):
+// the fraction of the depth points on its mesh (within half the threshold) gained plus the
+// fraction of its mesh seen through lost, with neither clearly worse.
+// The centroid (translation) and principal axes (columns, ascending variance, right-handed) of
+// a mesh's vertices.
+Pose principalAxes(const Vertices& vertices);
+struct TurnCheck {
+  Pose T = Pose::Identity();  // the pose kept
+  int turned = -1;            // the axis whose half-turn replaced T (-1: T stands)
+  std::vector<double> on_surface, seen_through;  // per hypothesis: T, then the turns about axes 0, 1, 2
+};
+TurnCheck checkTurns(const Pose& T, const Vertices& mesh_vertices, const Vertices& mesh_normals, const PointKdTree& tree, const Pose& principal,
+                     const std::vector<Eigen::Vector3d>& depth_points, const Plane<float>& depth_m, const CameraIntrinsics& camera, double diameter_m,
+                     double threshold, double margin);
 
 }  // namespace canomap::inference
