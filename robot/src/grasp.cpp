@@ -376,10 +376,11 @@ GraspPlan planGrasp(const ObjectObservation& seen, const GripperProfile& g, cons
     Pose retreat2 = grasp2;
     retreat2.translation() += o.lift_m * d;
     a2.poses.push_back({"retreat", retreat2});
-    // Arm 1 lets go once arm 2 holds, then backs off upwards.
+    // Arm 1 lets go once arm 2 holds, then backs off upwards by more than its fingers' length:
+    // less leaves the open fingers around the part it held while arm 2 carries the object away.
     a1.gripper.push_back({a1.poses.size() - 1, "open"});
     Pose retreat1 = plan.T_world_handoff;
-    retreat1.translation() += o.pregrasp_m * z_w;
+    retreat1.translation() += (g.finger_length_m + o.pregrasp_m) * z_w;
     a1.poses.push_back({"retreat", retreat1});
     return plan;
   };
