@@ -248,8 +248,17 @@ SimResult simulateGrasp(const GraspPlan& plan, const SimObject& object, const Gr
   for (size_t i = 0; i < pieces.size(); ++i) x << "  <geom type='mesh' mesh='piece" << i << "' friction='0.6 0.02 0.001' rgba='.2 .6 .3 1'/>\n";
   x << "</body>\n";
   const bool two = plan.has_handoff;
+  // Arm 2 waits out of the way while arm 1 carries the object (the object swings under arm 1 on
+  // the way, and it met arm 2's jaws when they waited at their approach pose): 20 cm further out
+  // along its approach, until arm 1 is at the hand-off.
+  Pose standby2 = Pose::Identity();
+  if (two) {
+    standby2 = plan.arm2.poses.front().second;
+    const Eigen::Vector3d out = plan.arm2.poses.front().second.translation() - plan.arm2.poses[2].second.translation();
+    if (out.norm() > 1e-9) standby2.translation() += 0.2 * out.normalized();
+  }
   x << gripperXml("g1", plan.arm1.poses.front().second, g);
-  if (two) x << gripperXml("g2", plan.arm2.poses.front().second, g);
+  if (two) x << gripperXml("g2", standby2, g);
   x << "</worldbody>\n<actuator>\n" << actuatorXml("g1", g);
   if (two) x << actuatorXml("g2", g);
   // The jaws move together, as a parallel gripper's linkage makes them (the object is centred,
@@ -287,7 +296,7 @@ SimResult simulateGrasp(const GraspPlan& plan, const SimObject& object, const Gr
     const Eigen::Quaterniond q(T.linear());
     d->mocap_quat[4 * id] = q.w(), d->mocap_quat[4 * id + 1] = q.x(), d->mocap_quat[4 * id + 2] = q.y(), d->mocap_quat[4 * id + 3] = q.z();
   };
-  Pose at1 = plan.arm1.poses.front().second, at2 = two ? plan.arm2.poses.front().second : Pose::Identity();
+  Pose at1 = plan.arm1.poses.front().second, at2 = standby2;
   // Moves arm `which` to T over `seconds` along a straight line with a minimum-jerk profile (an
   // arm accelerates and brakes; a jump to full speed would shake the object out of the jaws). The
   // arms keep their orientation.
@@ -371,8 +380,10 @@ SimResult simulateGrasp(const GraspPlan& plan, const SimObject& object, const Gr
 
   run(1.5, 1, &pose1("handoff"));
   run(0.5, 1, nullptr);
+  const Pose& a2 = plan.arm2.poses[0].second;  // approach
   const Pose& p2 = plan.arm2.poses[1].second;  // pregrasp
   const Pose& q2 = plan.arm2.poses[2].second;  // grasp
+  run(0.6, 2, &a2);
   run(0.6, 2, &p2);
   run(0.6, 2, &q2);
   grip(2, true);

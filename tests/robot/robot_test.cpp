@@ -307,6 +307,26 @@ TEST(Simulate, PaddleIsHandedOffByItsBladeWithTheJawsClosingVertically) {
   EXPECT_TRUE(r.handed_off) << r.note;
 }
 
+TEST(Simulate, ABarHeldByOneEndIsHandedOffByTheOther) {
+  // A 30 cm bar taken 7 cm off its centre by arm 1 and handed to arm 2 by its other end (arm 2
+  // waits out of the way during the carry, then comes in along its approach).
+  SimObject so;
+  box(0.30, 0.04, 0.04, so.vertices, so.faces);
+  so.T_world_obj.translation() << 0.10, 0.05, 0.02;
+  so.T_world_obj.linear() = Eigen::AngleAxisd(0.9, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  ObjectObservation o = observeObject(so.T_world_obj, so.vertices, so.faces, 1.0);
+  o.parts.push_back({"end", so.T_world_obj * Eigen::Vector3d(-0.07, 0, 0), true, 100});
+  o.parts.push_back({"other_end", so.T_world_obj * Eigen::Vector3d(0.12, 0, 0), true, 100});
+  const GripperProfile g = gripperProfile("soft-4finger");
+  GraspOptions opt;
+  opt.strategy = "part:end";
+  const GraspPlan plan = planGrasp(o, g, opt, true);
+  ASSERT_TRUE(plan.has_handoff) << plan.handoff_grasp.note;
+  const SimResult r = simulateGrasp(plan, so, g, SimOptions{});
+  EXPECT_TRUE(r.lifted) << r.note;
+  EXPECT_TRUE(r.handed_off) << r.note;
+}
+
 TEST(Simulate, GraspFiveCentimetresOffTheObjectFails) {
   const SimResult r = simulateBox({0.16, 0.05, 0.06, 0.05}, false);
   EXPECT_FALSE(r.lifted) << "rise " << r.rise_m;
