@@ -454,7 +454,7 @@ FrameResult Estimator::solve(const Frame& frame, const Prediction& prediction, c
       }
     }
     // The turn check (pose.hpp): a pose the wrong way round, seen through by the depth image.
-    if (inst.ok && o.turn_check && have_depth && !o.paper && !depthPoints().empty()) {
+    if (inst.ok && o.turn_check && o.icp && have_depth && !o.paper && !depthPoints().empty()) {
       const TurnCheck turn = checkTurns(inst.T_cam_obj, object.vertices, normals_[size_t(inst.object)], *trees_[size_t(inst.object)],
                                         principal_[size_t(inst.object)], depthPoints(), frame.depth_m, frame.camera, object.diameter_m, threshold,
                                         o.turn_margin);
