@@ -276,30 +276,33 @@ TurnCheck checkTurns(const Pose& T0, const Vertices& mesh, const Vertices& norma
   TurnCheck check;
   check.T = T0;
   if (depth_points.empty()) return check;
+  // 400 mesh vertices and the instance's depth points (1,500 at most) judge a hypothesis.
   const Eigen::Index stride = std::max<Eigen::Index>(1, mesh.rows() / 400);
+  const std::vector<Eigen::Vector3d>& depth_sample = depth_points;
   const double near2 = 0.25 * threshold * threshold;
   auto judge = [&](const Pose& T) {
     const Pose to_object = T.inverse();
     int on = 0;
     double d2 = 0;
-    for (const Eigen::Vector3d& p : depth_points) {
+    for (const Eigen::Vector3d& p : depth_sample) {
       tree.nearest(to_object * p, &d2);
       on += d2 < near2;
     }
     std::vector<Eigen::Vector3d> posed;
     for (Eigen::Index i = 0; i < mesh.rows(); i += stride) posed.push_back(T * Eigen::Vector3d(mesh.row(i).transpose()));
-    check.on_surface.push_back(double(on) / double(depth_points.size()));
+    check.on_surface.push_back(double(on) / double(depth_sample.size()));
     check.seen_through.push_back(seenThrough(posed, depth_m, camera, 0.1 * diameter, threshold).fraction());
   };
   judge(T0);
-  Points cloud(3, Eigen::Index(depth_points.size()));
-  for (size_t i = 0; i < depth_points.size(); ++i) cloud.col(Eigen::Index(i)) = depth_points[i];
+  Points cloud(3, Eigen::Index(depth_sample.size()));
+  for (size_t i = 0; i < depth_sample.size(); ++i) cloud.col(Eigen::Index(i)) = depth_sample[i];
   for (int axis = 0; axis < 3; ++axis) {
     Pose turn = Pose::Identity();
     turn.linear() = Eigen::AngleAxisd(M_PI, principal.linear().col(axis).normalized()).toRotationMatrix();
     turn.translation() = principal.translation() - turn.linear() * principal.translation();
     IcpOptions io;
     io.max_distance_m = 2 * threshold;
+    io.iterations = 8;  // the turtle's pose step: 24 ms more per image (15 iterations: 59 ms; 500 points: turns that converged worse)
     const Pose T = refineIcp(mesh, normals, tree, cloud, T0 * turn, io);
     judge(T);
     // Better: more depth explained and less mesh seen through, together by more than the margin,
