@@ -419,8 +419,7 @@ FrameResult Estimator::solve(const Frame& frame, const Prediction& prediction, c
         if (fitRigid(M, X, T)) {
           inst.ok = true;
           inst.T_cam_obj = T;
-          for (int i = 0; i < inst.correspondences; ++i)
-            if ((T * Eigen::Vector3d(M.col(i)) - X.col(i)).norm() < threshold) inliers.push_back(i);
+          countInliers(M, X, T, threshold * threshold, &inliers);
           double s = 0;
           for (int i = 0; i < inst.correspondences; ++i) s += (T * Eigen::Vector3d(M.col(i)) - X.col(i)).squaredNorm();
           inst.rms_m = std::sqrt(s / inst.correspondences);
@@ -465,10 +464,7 @@ FrameResult Estimator::solve(const Frame& frame, const Prediction& prediction, c
         inst.T_cam_obj = turn.T;
         inst.method += "+turn";
         // Its inliers among the matches (fewer than the pose the matches chose: the depth overrode them).
-        const std::vector<Eigen::Vector3d>& m = use_mirror ? mirror_pts : model_pts;
-        inliers.clear();
-        for (int i = 0; i < inst.correspondences; ++i)
-          if ((turn.T * m[size_t(i)] - observed[size_t(i)]).norm() < threshold) inliers.push_back(i);
+        countInliers(toPoints(use_mirror ? mirror_pts : model_pts), toPoints(observed), turn.T, threshold * threshold, &inliers);
       }
     }
     inst.mirrored = use_mirror;

@@ -26,8 +26,6 @@ bool fitRigid(const Points& model, const Points& observed, Pose& T) {
   return true;
 }
 
-namespace {
-
 int countInliers(const Points& model, const Points& observed, const Pose& T, double threshold2, std::vector<int>* inliers) {
   const Eigen::Matrix3d R = T.linear();
   const Eigen::Vector3d t = T.translation();
@@ -40,6 +38,8 @@ int countInliers(const Points& model, const Points& observed, const Pose& T, dou
     }
   return count;
 }
+
+namespace {
 
 Points columns(const Points& p, const std::vector<int>& idx) {
   Points out(3, Eigen::Index(idx.size()));
@@ -278,24 +278,23 @@ TurnCheck checkTurns(const Pose& T0, const Vertices& mesh, const Vertices& norma
   if (depth_points.empty()) return check;
   // 400 mesh vertices and the instance's depth points (1,500 at most) judge a hypothesis.
   const Eigen::Index stride = std::max<Eigen::Index>(1, mesh.rows() / 400);
-  const std::vector<Eigen::Vector3d>& depth_sample = depth_points;
   const double near2 = 0.25 * threshold * threshold;
   auto judge = [&](const Pose& T) {
     const Pose to_object = T.inverse();
     int on = 0;
     double d2 = 0;
-    for (const Eigen::Vector3d& p : depth_sample) {
+    for (const Eigen::Vector3d& p : depth_points) {
       tree.nearest(to_object * p, &d2);
       on += d2 < near2;
     }
     std::vector<Eigen::Vector3d> posed;
     for (Eigen::Index i = 0; i < mesh.rows(); i += stride) posed.push_back(T * Eigen::Vector3d(mesh.row(i).transpose()));
-    check.on_surface.push_back(double(on) / double(depth_sample.size()));
+    check.on_surface.push_back(double(on) / double(depth_points.size()));
     check.seen_through.push_back(seenThrough(posed, depth_m, camera, 0.1 * diameter, threshold).fraction());
   };
   judge(T0);
-  Points cloud(3, Eigen::Index(depth_sample.size()));
-  for (size_t i = 0; i < depth_sample.size(); ++i) cloud.col(Eigen::Index(i)) = depth_sample[i];
+  Points cloud(3, Eigen::Index(depth_points.size()));
+  for (size_t i = 0; i < depth_points.size(); ++i) cloud.col(Eigen::Index(i)) = depth_points[i];
   for (int axis = 0; axis < 3; ++axis) {
     Pose turn = Pose::Identity();
     turn.linear() = Eigen::AngleAxisd(M_PI, principal.linear().col(axis).normalized()).toRotationMatrix();

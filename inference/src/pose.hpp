@@ -16,6 +16,10 @@ namespace canomap::inference {
 
 using Points = Eigen::Matrix3Xd;  // one point per column
 
+// The correspondences T maps within sqrt(threshold2) of their observation: their count, and their
+// indices in *inliers when given.
+int countInliers(const Points& model, const Points& observed, const Pose& T, double threshold2, std::vector<int>* inliers);
+
 // The rigid transform T (no scale) minimising sum |T model_i - observed_i|^2 (Umeyama's method,
 // Eigen::umeyama). Needs 3 non-collinear points; returns false otherwise.
 bool fitRigid(const Points& model, const Points& observed, Pose& T);
@@ -83,6 +87,10 @@ struct SeenThrough {
 SeenThrough seenThrough(const std::vector<Eigen::Vector3d>& points, const Plane<float>& depth_m, const CameraIntrinsics& camera, double window_m,
                         double threshold);
 
+// The centroid (translation) and principal axes (columns, ascending variance, right-handed) of
+// a mesh's vertices.
+Pose principalAxes(const Vertices& vertices);
+
 // The turn check. An object whose shape is nearly the same either way round (a turtle's shell,
 // head for tail) can be matched the wrong way round by the network, consistently enough for
 // RANSAC; the depth image then shows the table where the pose puts the head. Each half-turn of
@@ -91,9 +99,6 @@ SeenThrough seenThrough(const std::vector<Eigen::Vector3d>& points, const Plane<
 // frame), replaces T if it is better by more than `margin` (and better than any other turn):
 // the fraction of the depth points on its mesh (within half the threshold) gained plus the
 // fraction of its mesh seen through lost, with neither clearly worse.
-// The centroid (translation) and principal axes (columns, ascending variance, right-handed) of
-// a mesh's vertices.
-Pose principalAxes(const Vertices& vertices);
 struct TurnCheck {
   Pose T = Pose::Identity();  // the pose kept
   int turned = -1;            // the axis whose half-turn replaced T (-1: T stands)
