@@ -184,13 +184,13 @@ std::vector<InstanceResult> decodeInstances(const OutputMaps& maps, int width, i
   return out;
 }
 
-std::vector<InstanceView> instanceBoxes(const OutputMaps& whole, const PoseOptions& o) {
-  std::vector<InstanceView> boxes;
+std::vector<InstanceBox> instanceBoxes(const OutputMaps& whole, const PoseOptions& o) {
+  std::vector<InstanceBox> boxes;
   const InputTransform& t = whole.transform();
   const int C = whole.objects();
   for (int obj = 0; obj < C; ++obj) {
     const std::vector<Peak> peaks = centrePeaks(whole, obj, o.centre_threshold);
-    for (const Peak& p : peaks) boxes.push_back({obj, p.u, p.v, p.w, p.h, whole});
+    for (const Peak& p : peaks) boxes.push_back({obj, p.u, p.v, p.w, p.h});
     if (!peaks.empty()) continue;
     // No peak: the box of the map cells classed as the object, if they make an instance.
     int i0 = whole.width(), i1 = -1, j0 = whole.height(), j1 = -1, cells = 0;
@@ -205,14 +205,15 @@ std::vector<InstanceView> instanceBoxes(const OutputMaps& whole, const PoseOptio
     const double cell_pixels = 16 / (t.scale * t.scale);  // image pixels per map cell
     if (cells * cell_pixels < o.min_pixels) continue;
     const double x0 = t.u(i0 * 4 - 0.5), x1 = t.u(i1 * 4 + 3.5), y0 = t.v(j0 * 4 - 0.5), y1 = t.v(j1 * 4 + 3.5);
-    boxes.push_back({obj, (x0 + x1) / 2, (y0 + y1) / 2, x1 - x0, y1 - y0, whole});
+    boxes.push_back({obj, (x0 + x1) / 2, (y0 + y1) / 2, x1 - x0, y1 - y0});
   }
   return boxes;
 }
 
 InstanceResult decodeView(const InstanceView& view, int width, int height, const PoseOptions& o) {
   InstanceResult inst;
-  inst.object = view.object;
+  const InstanceBox& box = view.box;
+  inst.object = box.object;
   const OutputMaps& maps = view.maps;
   const InputTransform& t = maps.transform();
   const int C = maps.objects();
@@ -221,11 +222,11 @@ InstanceResult decodeView(const InstanceView& view, int width, int height, const
   const int v0 = std::max(0, int(std::ceil(t.v(-0.5)))), v1 = std::min(height - 1, int(std::floor(t.v(maps.inputHeight() - 0.5))));
   if (u1 < u0 || v1 < v0) return inst;
   // The crop's own peaks of the object: other instances in the crop keep their pixels.
-  const std::vector<Peak> peaks = centrePeaks(maps, view.object, o.centre_threshold);
+  const std::vector<Peak> peaks = centrePeaks(maps, box.object, o.centre_threshold);
   size_t own = 0;
   double nearest = 1e300;
   for (size_t k = 0; k < peaks.size(); ++k) {
-    const double d = std::hypot(peaks[k].u - view.u, peaks[k].v - view.v);
+    const double d = std::hypot(peaks[k].u - box.u, peaks[k].v - box.v);
     if (d < nearest) nearest = d, own = k;
   }
   const int step = o.pixel_step > 0 ? o.pixel_step : std::max(1, int(std::lround(1.0 / t.scale)));
@@ -233,7 +234,7 @@ InstanceResult decodeView(const InstanceView& view, int width, int height, const
   for (int v = v0; v <= v1; ++v)
     for (int u = u0; u <= u1; ++u) {
       maps.sample(u, v, 0, C + 1, logits.data());
-      if (std::max_element(logits.begin(), logits.end()) - logits.begin() != view.object + 1) continue;
+      if (std::max_element(logits.begin(), logits.end()) - logits.begin() != box.object + 1) continue;
       if (peaks.size() > 1 && nearestPeak(peaks, u, v) != own) continue;
       if (inst.mask.empty()) inst.mask.assign(size_t(width) * height, 0);
       inst.mask[size_t(v) * width + u] = 1;
@@ -274,14 +275,13 @@ Prediction Estimator::predict(const Frame& frame, const PoseOptions& o, double* 
   const InputTransform whole_view = wholeImageView(frame.bgr, model_);
   Prediction p{OutputMaps(network_->run(networkInput(frame.bgr, model_, whole_view)), model_, whole_view), {}};
   if (model_.crop_extent > 0 && o.instance_crops) {
-    for (InstanceView& box : instanceBoxes(p.whole, o)) {
+    for (const InstanceBox& box : instanceBoxes(p.whole, o)) {
       // At most 8x the whole image's scale: a box of a few pixels is a false peak, not an object.
       const int W = model_.input_width, H = model_.input_height;
       ViewTransform view = cropView(box.u, box.v, box.w, box.h, model_.crop_extent, W, H);
       const double max_scale = 8 * whole_view.scale;
       if (view.scale > max_scale) view = {max_scale, (W - 1) / 2.0 - box.u * max_scale, (H - 1) / 2.0 - box.v * max_scale};
-      box.maps = OutputMaps(network_->run(networkInput(frame.bgr, model_, view)), model_, view);
-      p.views.push_back(std::move(box));
+      p.views.push_back({box, OutputMaps(network_->run(networkInput(frame.bgr, model_, view)), model_, view)});
     }
   }
   if (ms) *ms = msSince(t0);

@@ -93,10 +93,13 @@ std::vector<InstanceResult> decodeInstances(const OutputMaps& maps, int width, i
 
 // One instance seen through its own crop (a model trained on crops): the whole image's maps
 // found its box, and the network's maps of the crop give its mask and canonical map.
-struct InstanceView {
+struct InstanceBox {
   int object = 0;
-  double u = 0, v = 0, w = 0, h = 0;  // the box it was cropped around (image pixels, centre and size)
-  OutputMaps maps;
+  double u = 0, v = 0, w = 0, h = 0;  // image pixels: centre and size
+};
+struct InstanceView {
+  InstanceBox box;  // what it was cropped around
+  OutputMaps maps;  // the network's maps of the crop
 };
 struct Prediction {
   OutputMaps whole;
@@ -104,7 +107,7 @@ struct Prediction {
 };
 // The boxes inference crops around: per object, its centre peaks in the whole image's maps (or,
 // with none, the extent of its pixels).
-std::vector<InstanceView> instanceBoxes(const OutputMaps& whole, const PoseOptions& options);
+std::vector<InstanceBox> instanceBoxes(const OutputMaps& whole, const PoseOptions& options);
 // The instance of a view: the pixels of the crop its maps class as the object and assign to the
 // peak nearest the crop's centre; the mask is sampled at every image pixel the crop covers.
 // Empty (mask_pixels 0) when the crop shows none.

@@ -98,7 +98,7 @@ TEST(Instances, ACropYieldsTheInstanceAtItsCentreAtImageResolution) {
   Maps m;
   m.blob(4, 11, 3, 8, 3.f);    // the instance: map cells 4..11 x 3..8 around the crop's centre
   m.blob(13, 15, 0, 2, 2.5f);  // a neighbour cut by the crop's corner
-  InstanceView view{0, 100, 80, 16, 12, OutputMaps(m.v, model, cropView(100, 80, 16, 12, 0.5, 64, 48))};
+  InstanceView view{{0, 100, 80, 16, 12}, OutputMaps(m.v, model, cropView(100, 80, 16, 12, 0.5, 64, 48))};
   ASSERT_NEAR(view.maps.transform().scale, 2.0, 1e-12);
   PoseOptions o;
   const InstanceResult inst = decodeView(view, width, height, o);
