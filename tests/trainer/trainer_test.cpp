@@ -6,6 +6,7 @@
 #include <cmath>
 
 #include "canomap/core/coco_rle.hpp"
+#include "canomap/core/error.hpp"
 #include "canomap/core/image.hpp"
 #include "dataset.hpp"
 #include "model.hpp"
@@ -265,6 +266,35 @@ TEST(Augmentation, ACropCentresTheInstanceWithItsLongerSideAtTheDrawnExtent) {
       }
     EXPECT_EQ(peaks, 1);
   }
+}
+
+TEST(Augmentation, ValidationViewsAnInstanceAsInferencesSecondPassDoes) {
+  const auto dir = test::scratchDir("trainer_crop_validation");
+  TrainingSet set;
+  const ImageRecord r = oneSmallInstance(dir, set);
+  AugmentOptions a;
+  a.width = 64, a.height = 48, a.dense_points = 0, a.augment = false;
+  a.crop_extent_min = 0.3, a.crop_extent_max = 0.7;  // the middle, 0.5: the same view as the test above
+  a.crop_instance = 0;
+  const Sample s = makeSample(r, set, a, 7);
+  int cells = 0, x0 = 99, x1 = -1, y0 = 99, y1 = -1;
+  for (int y = 0; y < 12; ++y)
+    for (int x = 0; x < 16; ++x)
+      if (s.segmentation[size_t(y) * 16 + x] == 1) ++cells, x0 = std::min(x0, x), x1 = std::max(x1, x), y0 = std::min(y0, y), y1 = std::max(y1, y);
+  EXPECT_EQ(cells, 32);
+  EXPECT_EQ(x0, 4);
+  EXPECT_EQ(x1, 11);
+  EXPECT_EQ(y0, 4);
+  EXPECT_EQ(y1, 7);
+  ASSERT_EQ(s.points.size(), 1u);
+  EXPECT_NEAR(s.points[0].x, 31.5f, 1e-3);
+  EXPECT_NEAR(s.points[0].y, 23.5f, 1e-3);
+  a.crop_instance = -1;  // the whole image, scaled to fit (200x150 -> 64x48, scale 0.32)
+  const Sample whole = makeSample(r, set, a, 7);
+  ASSERT_EQ(whole.points.size(), 1u);
+  EXPECT_NEAR(whole.points[0].x, 159.5f * 0.32f, 1e-3);
+  a.crop_instance = 1;
+  EXPECT_THROW(makeSample(r, set, a, 7), canomap::Error);
 }
 
 TEST(Augmentation, AFarCropSeesFewerPixelsOfTheSameInstance) {

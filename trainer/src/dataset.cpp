@@ -310,6 +310,12 @@ Sample makeSample(const ImageRecord& r, const TrainingSet& set, const AugmentOpt
       const double jitter_x = std::abs(o.width - bgr.cols * s) / 2 + 0.25 * o.width, jitter_y = std::abs(o.height - bgr.rows * s) / 2 + 0.25 * o.height;
       view = {s, o.width / 2.0 - cx * s + uniform(-jitter_x, jitter_x) * 0.5, o.height / 2.0 - cy * s + uniform(-jitter_y, jitter_y) * 0.5};
     }
+  } else if (o.crop_instance >= 0) {
+    if (size_t(o.crop_instance) >= r.instances.size())
+      throw Error("makeSample: instance " + std::to_string(o.crop_instance) + " of " + r.image.string() + ", which has " + std::to_string(r.instances.size()));
+    const InstanceLabel& focus = r.instances[size_t(o.crop_instance)];
+    const double bw = focus.bbox[2], bh = focus.bbox[3];
+    view = cropView(focus.bbox[0] + bw / 2 - 0.5, focus.bbox[1] + bh / 2 - 0.5, bw, bh, 0.5 * (o.crop_extent_min + o.crop_extent_max), o.width, o.height);
   }
   const double s = view.scale, tx = view.tx, ty = view.ty;
   cv::Mat M = (cv::Mat_<double>(2, 3) << s, 0, tx, 0, s, ty);

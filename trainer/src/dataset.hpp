@@ -108,6 +108,9 @@ struct AugmentOptions {
   // factor log-uniform in [1, far_crop_max] first, so the crop enlarges fewer pixels (blurred,
   // as inference's crop of a far object is).
   double far_crop_probability = 0.3, far_crop_max = 5;
+  // Without augmentation: >= 0 views instance k as inference's second pass does (its box centred,
+  // the longer side at the crop range's middle, no jitter); -1 the whole image, scaled to fit.
+  int crop_instance = -1;
   double color_jitter = 0.3, blur_probability = 0.2, noise_sigma = 0.02;
   // What the renderer does not vary: exposure (x0.2..x2 in linear light, with this probability),
   // gamma, white balance (per-channel gain 1 +- white_balance) and JPEG compression.

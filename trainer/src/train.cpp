@@ -298,7 +298,9 @@ CanonicalMapRow overlayRow(const Sample& sample, const torch::Tensor& pred_class
   return row;
 }
 
-// Scores the held-out images; the first `overlays` of them also go into `rows` for
+// Scores the held-out images as inference reads them: whole images, or, for a model trained on
+// crops, each instance's crop (at the crop range's middle; the box is the ground truth's, so
+// detection is not scored). The first `overlays` views also go into `rows` for
 // val_canonical_map.png.
 ValidationResult validate(CseNet& net, const TrainingSet& set, const std::vector<size_t>& images, const std::vector<torch::Tensor>& phi,
                           const TrainOptions& o, const torch::Device& device, std::vector<CanonicalMapRow>* rows = nullptr, size_t overlays = 4) {
@@ -306,6 +308,7 @@ ValidationResult validate(CseNet& net, const TrainingSet& set, const std::vector
   net->eval();
   AugmentOptions aug;
   aug.width = o.input_width, aug.height = o.input_height, aug.augment = false, aug.dense_points = 0;
+  aug.crop_extent_min = o.crop_extent_min, aug.crop_extent_max = o.crop_extent_max;
   std::vector<torch::Tensor> E;
   for (size_t obj = 0; obj < set.objects.size(); ++obj) E.push_back(net->vertexEmbeddings(int(obj), phi[obj]));
   double inter = 0, uni = 0;
@@ -314,9 +317,22 @@ ValidationResult validate(CseNet& net, const TrainingSet& set, const std::vector
   std::vector<double> errors;  // geodesic error / diameter
   std::vector<double> mirror_errors;
   double gps = 0;
-  for (size_t start = 0; start < images.size(); start += 8) {
+  std::vector<std::pair<size_t, int>> views;  // image, instance (-1: the whole image)
+  for (size_t i : images) {
+    if (o.crop_probability <= 0) {
+      views.push_back({i, -1});
+      continue;
+    }
+    const ImageRecord& record = set.images[i];
+    for (size_t k = 0; k < record.instances.size(); ++k)
+      if (!record.instances[k].ignore && record.instances[k].bbox[2] >= 2 && record.instances[k].bbox[3] >= 2) views.push_back({i, int(k)});
+  }
+  for (size_t start = 0; start < views.size(); start += 8) {
     std::vector<Sample> samples;
-    for (size_t k = start; k < std::min(images.size(), start + 8); ++k) samples.push_back(makeSample(set.images[images[k]], set, aug, 0));
+    for (size_t k = start; k < std::min(views.size(), start + 8); ++k) {
+      aug.crop_instance = views[k].second;
+      samples.push_back(makeSample(set.images[views[k].first], set, aug, 0));
+    }
     const Batch b = toDevice(collate(samples, o.input_width, o.input_height, int(set.objects.size())), device);
     const auto out = net->split(net->forward(b.images));
     const auto pred_class = out.segmentation.argmax(1);
