@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
-# Issue 19: where a model holds. Renders held-out frames of the object in every shipped scene,
-# a distance sweep of tabletop, a far wide-angle camera and a dim room, then scores the model on
+# Issue 19: where a model holds. Renders held-out frames of the object in every shipped scene
+# (tabletop, clutter-lowlight, varied), a distance sweep of tabletop, a far wide-angle camera and a dim room, then scores the model on
 # all of them with one `canomap eval` (OUT/eval/datasets.md: each row's median geodesic error
 # relative to the first row, tabletop as trained).
 #   bash bench/run_cross_scene_bench.sh BUILD MODEL BUNDLE OUT [FRAMES [eval flags...]]
@@ -35,6 +35,7 @@ for d in 0.3,0.6 0.6,0.9 0.9,1.2 1.2,1.5; do render "tabletop-${d/,/-}m" tableto
 render tabletop-far-wide "$OUT/scenes/tabletop-far-wide.json" 320x180
 render tabletop-dim "$OUT/scenes/tabletop-dim.json" 320x240
 render clutter-lowlight clutter-lowlight 320x180
+render varied varied 320x240
 "$C" eval "$MODEL" "$OUT"/tabletop "$OUT"/tabletop-0.3-0.6m "$OUT"/tabletop-0.6-0.9m "$OUT"/tabletop-0.9-1.2m "$OUT"/tabletop-1.2-1.5m \
-  "$OUT"/tabletop-far-wide "$OUT"/tabletop-dim "$OUT"/clutter-lowlight -o "$OUT/eval" --default-only --quiet "$@"
+  "$OUT"/tabletop-far-wide "$OUT"/tabletop-dim "$OUT"/clutter-lowlight "$OUT"/varied -o "$OUT/eval" --default-only --quiet "$@"
 cat "$OUT/eval/datasets.md"
