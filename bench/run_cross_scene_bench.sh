@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # Issue 19: where a model holds. Renders held-out frames of the object in every shipped scene
-# (tabletop, clutter-lowlight, varied), a distance sweep of tabletop, a far wide-angle camera and a dim room, then scores the model on
-# all of them with one `canomap eval` (OUT/eval/datasets.md: each row's median geodesic error
-# relative to the first row, tabletop as trained).
+# (tabletop, clutter-lowlight, varied), a distance sweep of tabletop, a far wide-angle camera and
+# a dim room, then scores the model on all of them with one `canomap eval` (OUT/eval/datasets.md:
+# each row's median geodesic error relative to the first row, tabletop as trained).
 #   bash bench/run_cross_scene_bench.sh BUILD MODEL BUNDLE OUT [FRAMES [eval flags...]]
 # e.g. bash bench/run_cross_scene_bench.sh build fit/model.cmap fit/object /tmp/cross 32
 # The frames use seed 2000003 (a fit's own held-out frames use seed + 1000003) at 320x240 (16:9

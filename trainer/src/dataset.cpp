@@ -226,6 +226,13 @@ void appendCocoFile(const fs::path& coco_file, const fs::path& image_root, bool 
   }
 }
 
+// The view that centres `focus`, its box moved by (dx, dy) of its size, with the box's longer side
+// at `extent` of the input.
+ViewTransform instanceCrop(const InstanceLabel& focus, double dx, double dy, double extent, int input_width, int input_height) {
+  const double bw = focus.bbox[2], bh = focus.bbox[3];
+  return cropView(focus.bbox[0] + bw / 2 - 0.5 + dx * bw, focus.bbox[1] + bh / 2 - 0.5 + dy * bh, bw, bh, extent, input_width, input_height);
+}
+
 }  // namespace
 
 TrainingSet loadTrainingSet(const std::vector<fs::path>& datasets, std::vector<std::shared_ptr<ObjectData>> objects, const CocoInput& coco) {
@@ -290,15 +297,13 @@ Sample makeSample(const ImageRecord& r, const TrainingSet& set, const AugmentOpt
   bool points = true;  // the sample carries correspondence points (the embedding loss)
   double far_factor = 1;  // > 1: the image is first reduced this many times (a far crop)
   if (o.augment) {
-    std::vector<const InstanceLabel*> croppable;
+    std::vector<const InstanceLabel*> focusable;
     for (const auto& inst : r.instances)
-      if (!inst.ignore && inst.bbox[2] >= 2 && inst.bbox[3] >= 2) croppable.push_back(&inst);
-    if (!croppable.empty() && uniform(0, 1) < o.crop_probability) {
-      const InstanceLabel& focus = *croppable[size_t(rng() % croppable.size())];
-      const double bw = focus.bbox[2], bh = focus.bbox[3];
-      const double cx = focus.bbox[0] + bw / 2 - 0.5 + uniform(-o.crop_jitter, o.crop_jitter) * bw;
-      const double cy = focus.bbox[1] + bh / 2 - 0.5 + uniform(-o.crop_jitter, o.crop_jitter) * bh;
-      view = cropView(cx, cy, bw, bh, uniform(o.crop_extent_min, o.crop_extent_max), o.width, o.height);
+      if (croppable(inst)) focusable.push_back(&inst);
+    if (!focusable.empty() && uniform(0, 1) < o.crop_probability) {
+      const InstanceLabel& focus = *focusable[size_t(rng() % focusable.size())];
+      const double dx = uniform(-o.crop_jitter, o.crop_jitter), dy = uniform(-o.crop_jitter, o.crop_jitter);
+      view = instanceCrop(focus, dx, dy, uniform(o.crop_extent_min, o.crop_extent_max), o.width, o.height);
       // A far object's crop: the instance seen with 1/k of its pixels, then enlarged k times more.
       if (uniform(0, 1) < o.far_crop_probability) far_factor = std::exp(uniform(0.0, std::log(o.far_crop_max)));
     } else {
@@ -313,9 +318,7 @@ Sample makeSample(const ImageRecord& r, const TrainingSet& set, const AugmentOpt
   } else if (o.crop_instance >= 0) {
     if (size_t(o.crop_instance) >= r.instances.size())
       throw Error("makeSample: instance " + std::to_string(o.crop_instance) + " of " + r.image.string() + ", which has " + std::to_string(r.instances.size()));
-    const InstanceLabel& focus = r.instances[size_t(o.crop_instance)];
-    const double bw = focus.bbox[2], bh = focus.bbox[3];
-    view = cropView(focus.bbox[0] + bw / 2 - 0.5, focus.bbox[1] + bh / 2 - 0.5, bw, bh, 0.5 * (o.crop_extent_min + o.crop_extent_max), o.width, o.height);
+    view = instanceCrop(r.instances[size_t(o.crop_instance)], 0, 0, 0.5 * (o.crop_extent_min + o.crop_extent_max), o.width, o.height);
   }
   const double s = view.scale, tx = view.tx, ty = view.ty;
   cv::Mat M = (cv::Mat_<double>(2, 3) << s, 0, tx, 0, s, ty);

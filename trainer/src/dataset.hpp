@@ -138,6 +138,9 @@ struct Sample {
   bool flipped = false;
 };
 
+// An instance a crop can centre: not ignored, and a box of at least 2 x 2 pixels.
+inline bool croppable(const InstanceLabel& inst) { return !inst.ignore && inst.bbox[2] >= 2 && inst.bbox[3] >= 2; }
+
 // Decodes and augments one record; every random choice comes from `seed`.
 Sample makeSample(const ImageRecord& record, const TrainingSet& set, const AugmentOptions& options, uint64_t seed);
 

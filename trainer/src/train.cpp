@@ -325,7 +325,7 @@ ValidationResult validate(CseNet& net, const TrainingSet& set, const std::vector
     }
     const ImageRecord& record = set.images[i];
     for (size_t k = 0; k < record.instances.size(); ++k)
-      if (!record.instances[k].ignore && record.instances[k].bbox[2] >= 2 && record.instances[k].bbox[3] >= 2) views.push_back({i, int(k)});
+      if (croppable(record.instances[k])) views.push_back({i, int(k)});
   }
   for (size_t start = 0; start < views.size(); start += 8) {
     std::vector<Sample> samples;
