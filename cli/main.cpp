@@ -221,6 +221,10 @@ int main(int argc, char** argv) {
         ->check(CLI::NonNegativeNumber)->capture_default_str();
     c->add_option("--centre-threshold", p.centre_threshold, "Instance centre heatmap threshold")->check(CLI::Range(0.01, 0.99))->capture_default_str();
     c->add_flag("!--no-crops", p.instance_crops, "Models trained on instance crops: decode every instance from the whole image's maps, without the second pass on its crop");
+    c->add_option("--exposure-target", p.exposure_target,
+                  "Auto-exposure: brighten a darker frame (in linear light) until its mean luminance is this (0..1; 0: off)")
+        ->check(CLI::Range(0.0, 1.0))->capture_default_str();
+    c->add_option("--max-exposure-gain", p.max_exposure_gain, "Auto-exposure's largest gain (linear light)")->check(CLI::Range(1.0, 1000.0))->capture_default_str();
     c->add_option("--min-pixels", p.min_pixels, "Drop instances with fewer mask pixels")->check(CLI::Range(1, 100000000))->capture_default_str();
     c->add_option("--seed", p.seed, "RANSAC seed")->capture_default_str();
   };

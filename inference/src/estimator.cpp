@@ -231,11 +231,35 @@ InstanceResult decodeView(const InstanceView& view, int width, int height, const
   }
   const int step = o.pixel_step > 0 ? o.pixel_step : std::max(1, int(std::lround(1.0 / t.scale)));
   std::vector<float> logits(size_t(C) + 1);
+  cv::Mat1b object(v1 - v0 + 1, u1 - u0 + 1, uint8_t(0));
   for (int v = v0; v <= v1; ++v)
     for (int u = u0; u <= u1; ++u) {
       maps.sample(u, v, 0, C + 1, logits.data());
       if (std::max_element(logits.begin(), logits.end()) - logits.begin() != box.object + 1) continue;
       if (peaks.size() > 1 && nearestPeak(peaks, u, v) != own) continue;
+      object(v - v0, u - u0) = 1;
+    }
+  // As Mask R-CNN's masks stay in their box: the mask keeps the connected pieces that reach into
+  // the instance's box. A piece wholly outside it is something else the crop shows (clutter the
+  // maps class as the object, a neighbour without a peak of its own); an occluded instance's
+  // pieces each reach into its box. With no piece in the box, the one nearest its centre stays.
+  cv::Mat1i labels;
+  const int pieces = cv::connectedComponents(object, labels, 8, CV_32S);
+  std::vector<uint8_t> keep(size_t(pieces), 0);
+  std::vector<double> nearest_piece(size_t(pieces), 1e300);
+  for (int v = v0; v <= v1; ++v)
+    for (int u = u0; u <= u1; ++u) {
+      const int l = labels(v - v0, u - u0);
+      if (l == 0) continue;
+      const double dx = std::max(0.0, std::abs(u - box.u) - box.w / 2), dy = std::max(0.0, std::abs(v - box.v) - box.h / 2);
+      if (dx == 0 && dy == 0) keep[size_t(l)] = 1;
+      nearest_piece[size_t(l)] = std::min(nearest_piece[size_t(l)], std::hypot(u - box.u, v - box.v));
+    }
+  if (pieces > 1 && std::find(keep.begin() + 1, keep.end(), 1) == keep.end())
+    keep[size_t(std::min_element(nearest_piece.begin() + 1, nearest_piece.end()) - nearest_piece.begin())] = 1;
+  for (int v = v0; v <= v1; ++v)
+    for (int u = u0; u <= u1; ++u) {
+      if (!keep[size_t(labels(v - v0, u - u0))] || labels(v - v0, u - u0) == 0) continue;
       if (inst.mask.empty()) inst.mask.assign(size_t(width) * height, 0);
       inst.mask[size_t(v) * width + u] = 1;
       ++inst.mask_pixels;
@@ -273,7 +297,9 @@ FrameResult Estimator::run(const Frame& frame, const PoseOptions& o) const {
 Prediction Estimator::predict(const Frame& frame, const PoseOptions& o, double* ms) const {
   const auto t0 = std::chrono::steady_clock::now();
   const InputTransform whole_view = wholeImageView(frame.bgr, model_);
-  Prediction p{OutputMaps(network_->run(networkInput(frame.bgr, model_, whole_view)), model_, whole_view), {}};
+  const double gain = exposureGain(frame.bgr, o.exposure_target, o.max_exposure_gain);
+  const cv::Mat bgr = applyExposureGain(frame.bgr, gain);
+  Prediction p{OutputMaps(network_->run(networkInput(bgr, model_, whole_view)), model_, whole_view), {}, gain};
   if (model_.crop_extent > 0 && o.instance_crops) {
     for (const InstanceBox& box : instanceBoxes(p.whole, o)) {
       // At most 8x the whole image's scale: a box of a few pixels is a false peak, not an object.
@@ -281,7 +307,7 @@ Prediction Estimator::predict(const Frame& frame, const PoseOptions& o, double* 
       ViewTransform view = cropView(box.u, box.v, box.w, box.h, model_.crop_extent, W, H);
       const double max_scale = 8 * whole_view.scale;
       if (view.scale > max_scale) view = {max_scale, (W - 1) / 2.0 - box.u * max_scale, (H - 1) / 2.0 - box.v * max_scale};
-      p.views.push_back({box, OutputMaps(network_->run(networkInput(frame.bgr, model_, view)), model_, view)});
+      p.views.push_back({box, OutputMaps(network_->run(networkInput(bgr, model_, view)), model_, view)});
     }
   }
   if (ms) *ms = msSince(t0);
@@ -290,6 +316,7 @@ Prediction Estimator::predict(const Frame& frame, const PoseOptions& o, double* 
 
 FrameResult Estimator::solve(const Frame& frame, const Prediction& prediction, const PoseOptions& o) const {
   FrameResult result;
+  result.exposure_gain = prediction.exposure_gain;
   const int width = frame.bgr.cols, height = frame.bgr.rows;
   const bool have_depth = o.use_depth && !frame.depth_m.pixels.empty();
   if (!frame.depth_m.pixels.empty() && (frame.depth_m.width != width || frame.depth_m.height != height))

@@ -85,6 +85,7 @@ struct InstanceResult {
 struct FrameResult {
   std::vector<InstanceResult> instances;
   double network_ms = 0, decode_ms = 0, matching_ms = 0, pose_ms = 0;  // decode: masks and instances from the maps
+  double exposure_gain = 1;  // auto-exposure's gain in linear light (PoseOptions::exposure_target; 1: none)
 };
 
 // Masks and instances of a frame (width x height) from the network's maps: the class of every
@@ -104,6 +105,7 @@ struct InstanceView {
 struct Prediction {
   OutputMaps whole;
   std::vector<InstanceView> views;  // empty: one pass (instances decoded from `whole`)
+  double exposure_gain = 1;         // auto-exposure's gain on the frame the network saw (1: none)
 };
 // The boxes inference crops around: per object, its centre peaks in the whole image's maps (or,
 // with none, the extent of its pixels).

@@ -233,6 +233,7 @@ EvalReport runEval(const EvalOptions& o) {
   std::map<fs::path, json> scene_gt, scene_info;
   double network_ms = 0, decode_ms = 0, matching_ms = 0, pose_ms = 0;
   int failed_frames = 0, evaluated_frames = 0, image_width = 0;
+  std::vector<double> exposure_gains;  // of the frames auto-exposure brightened
   ProgressBar bar("eval", int64_t(frames.size()), "images", !o.quiet);
   for (size_t fi = 0; fi < frames.size(); ++fi) {
     const FrameRef& ref = frames[fi];
@@ -252,6 +253,7 @@ EvalReport runEval(const EvalOptions& o) {
       double net_ms = 0;
       const Prediction maps = est.predict(frame, o.pose, &net_ms);
       network_ms += net_ms;
+      if (maps.exposure_gain > 1) exposure_gains.push_back(maps.exposure_gain);
       std::vector<FrameResult> results;
       for (const Variant& v : variants) results.push_back(est.solve(frame, maps, v.options));
       decode_ms += results[0].decode_ms, matching_ms += results[0].matching_ms, pose_ms += results[0].pose_ms;
@@ -423,7 +425,15 @@ EvalReport runEval(const EvalOptions& o) {
   md << "- parts: " << (o.parts.empty() ? "six patches around the extreme vertices along +-x, +-y, +-z (geodesic radius 0.1 diameter)" : o.parts.string())
      << "\n";
   md << "- mean time per frame: network " << num(network_ms / evaluated_frames) << " ms, decode " << num(decode_ms / evaluated_frames) << " ms, matching "
-     << num(matching_ms / evaluated_frames) << " ms, pose " << num(pose_ms / evaluated_frames) << " ms (default variant)\n\n";
+     << num(matching_ms / evaluated_frames) << " ms, pose " << num(pose_ms / evaluated_frames) << " ms (default variant)\n";
+  md << "- auto-exposure: ";
+  if (o.pose.exposure_target <= 0) {
+    md << "off\n\n";
+  } else {
+    md << exposure_gains.size() << " of " << evaluated_frames << " frames brightened to a mean luminance of " << num(o.pose.exposure_target, "%.3g");
+    if (!exposure_gains.empty()) md << " (median gain x" << num(median(exposure_gains)) << " in linear light)";
+    md << "\n\n";
+  }
 
   // M1 and correspondences.
   std::vector<double> ious, corr, gps;

@@ -98,6 +98,7 @@ json frameJson(const FrameRef& ref, const Frame& frame, const FrameResult& r, co
           {"im_id", ref.im_id},
           {"camera", {{"K", {{c.fx, 0.0, c.cx}, {0.0, c.fy, c.cy}, {0.0, 0.0, 1.0}}}, {"width", c.width}, {"height", c.height}}},
           {"network", est.backend()},
+          {"exposure_gain", r.exposure_gain},
           {"instances", instances},
           {"timings_ms", {{"network", r.network_ms}, {"decode", r.decode_ms}, {"matching", r.matching_ms}, {"pose", r.pose_ms}}}};
 }

@@ -116,6 +116,45 @@ TEST(Instances, ACropYieldsTheInstanceAtItsCentreAtImageResolution) {
   EXPECT_GT(inst.pixels.size(), 0.9 * std::min<double>(inst.mask_pixels, o.max_correspondences));
 }
 
+TEST(Instances, ACropsMaskKeepsThePiecesThatReachIntoTheBox) {
+  const ModelFile model = tinyModel();
+  const int width = 256, height = 192;
+  Maps m;
+  m.blob(4, 7, 3, 8, 3.f);  // the instance, cut in two by an occluder (column 8 is background) ...
+  for (int j = 3; j <= 8; ++j)
+    for (int i = 9; i <= 11; ++i) m.at(1, j, i) = 5.f;  // ... whose right piece has no peak of its own
+  for (int j = 9; j <= 11; ++j)
+    for (int i = 13; i <= 15; ++i) m.at(1, j, i) = 5.f;  // clutter classed as the object, no peak, outside the box
+  // The box: cells 4..11 x 3..8 are input 16..47 x 12..35, image 92.25..107.75 x 74.25..85.75.
+  InstanceView view{{0, 100, 80, 16, 12}, OutputMaps(m.v, model, cropView(100, 80, 16, 12, 0.5, 64, 48))};
+  const InputTransform& t = view.maps.transform();
+  const InstanceResult inst = decodeView(view, width, height, PoseOptions{});
+  ASSERT_EQ(inst.mask.size(), size_t(width) * height);
+  auto count = [&](double a0, double a1, double b0, double b1) {
+    int n = 0;
+    for (int v = 0; v < height; ++v)
+      for (int u = 0; u < width; ++u) n += inst.mask[size_t(v) * width + u] && u >= a0 && u <= a1 && v >= b0 && v <= b1;
+    return n;
+  };
+  EXPECT_GT(count(t.u(16), t.u(31), t.v(12), t.v(35)), 0) << "the left piece";
+  EXPECT_GT(count(t.u(36), t.u(47), t.v(12), t.v(35)), 0) << "the right piece reaches into the box";
+  EXPECT_EQ(count(t.u(50), t.u(64), t.v(38), t.v(48)), 0) << "the clutter outside the box is dropped";
+  // A box that misses every piece keeps the piece nearest its centre.
+  InstanceView off{{0, 100, 80, 2, 2}, OutputMaps(m.v, model, cropView(100, 80, 16, 12, 0.5, 64, 48))};
+  off.box.u = t.u(62), off.box.v = t.v(30);  // above the clutter, far right of the instance's pieces
+  const InstanceResult nearest = decodeView(off, width, height, PoseOptions{});
+  ASSERT_EQ(nearest.mask.size(), size_t(width) * height);
+  int clutter = 0, left = 0;
+  for (int v = 0; v < height; ++v)
+    for (int u = 0; u < width; ++u) {
+      if (!nearest.mask[size_t(v) * width + u]) continue;
+      clutter += u >= t.u(50) && v >= t.v(38);
+      left += u <= t.u(31);
+    }
+  EXPECT_GT(clutter, 0);
+  EXPECT_EQ(left, 0);
+}
+
 TEST(Instances, BoxesComeFromPeaksOrFromTheObjectsPixels) {
   const ModelFile model = tinyModel();
   Maps m;
