@@ -6,10 +6,14 @@
 #   bash bench/run_cross_scene_bench.sh BUILD MODEL BUNDLE OUT [FRAMES [eval flags...]]
 # e.g. bash bench/run_cross_scene_bench.sh build fit/model.cmap fit/object /tmp/cross 32
 # The frames use seed 2000003 (a fit's own held-out frames use seed + 1000003) at 320x240 (16:9
-# cameras: 320x180). A rerun reuses the rendered sets.
+# cameras: 320x180), the resolution fits train at. NATIVE=1 renders them at the shipped scenes'
+# own resolution instead (640x480, 16:9 cameras 640x360), as the cameras deliver them: inference
+# then finds instances on the image scaled to the model's input and crops them from the full
+# image. A rerun reuses the rendered sets.
 set -euo pipefail
 BUILD=$1 MODEL=$2 BUNDLE=$3 OUT=$4 FRAMES=${5:-32}
 shift $(( $# < 5 ? $# : 5 ))
+if [ "${NATIVE:-0}" = 1 ]; then R43=640x480 R169=640x360; else R43=320x240 R169=320x180; fi
 C=${CANOMAP:-$BUILD/cli/canomap}
 SCENES=$(cd "$(dirname "$0")/../scenes" && pwd)
 mkdir -p "$OUT/scenes"
@@ -30,12 +34,12 @@ render() {  # NAME SCENE RESOLUTION [generate flags]
   [ -f "$OUT/$name/camera.json" ] && "$C" generate "$BUNDLE" --scene "$scene" -n "$FRAMES" --seed 2000003 --resolution "$res" -o "$OUT/$name" --resume -q "$@" && return
   "$C" generate "$BUNDLE" --scene "$scene" -n "$FRAMES" --seed 2000003 --resolution "$res" -o "$OUT/$name" -q "$@"
 }
-render tabletop tabletop 320x240
-for d in 0.3,0.6 0.6,0.9 0.9,1.2 1.2,1.5; do render "tabletop-${d/,/-}m" tabletop 320x240 --camera-distance "$d"; done
-render tabletop-far-wide "$OUT/scenes/tabletop-far-wide.json" 320x180
-render tabletop-dim "$OUT/scenes/tabletop-dim.json" 320x240
-render clutter-lowlight clutter-lowlight 320x180
-render varied varied 320x240
+render tabletop tabletop $R43
+for d in 0.3,0.6 0.6,0.9 0.9,1.2 1.2,1.5; do render "tabletop-${d/,/-}m" tabletop $R43 --camera-distance "$d"; done
+render tabletop-far-wide "$OUT/scenes/tabletop-far-wide.json" $R169
+render tabletop-dim "$OUT/scenes/tabletop-dim.json" $R43
+render clutter-lowlight clutter-lowlight $R169
+render varied varied $R43
 "$C" eval "$MODEL" "$OUT"/tabletop "$OUT"/tabletop-0.3-0.6m "$OUT"/tabletop-0.6-0.9m "$OUT"/tabletop-0.9-1.2m "$OUT"/tabletop-1.2-1.5m \
   "$OUT"/tabletop-far-wide "$OUT"/tabletop-dim "$OUT"/clutter-lowlight "$OUT"/varied -o "$OUT/eval" --default-only --quiet "$@"
 cat "$OUT/eval/datasets.md"

@@ -74,7 +74,7 @@ set_tests_properties(cli.corrupt_inputs PROPERTIES LABELS "cli;blender;sanitize"
 canomap_unit_test(generator_unit_tests generator/sensor_depth_test.cpp generator/sensor_rgb_test.cpp generator/placement_test.cpp)
 target_link_libraries(generator_unit_tests PRIVATE canomap_generator)
 target_include_directories(generator_unit_tests PRIVATE ${PROJECT_SOURCE_DIR}/generator/src)
-canomap_unit_test(trainer_unit_tests trainer/trainer_test.cpp trainer/onnx_test.cpp)
+canomap_unit_test(trainer_unit_tests trainer/trainer_test.cpp trainer/onnx_test.cpp trainer/exposure_test.cpp)
 target_link_libraries(trainer_unit_tests PRIVATE canomap_trainer ${TORCH_LIBRARIES} ${OpenCV_LIBS})
 target_include_directories(trainer_unit_tests PRIVATE ${PROJECT_SOURCE_DIR}/trainer/src)
 target_include_directories(trainer_unit_tests SYSTEM PRIVATE ${TORCH_INCLUDE_DIRS} ${OpenCV_INCLUDE_DIRS})
@@ -83,7 +83,7 @@ set_tests_properties(cli.train PROPERTIES LABELS "cli;blender" TIMEOUT 900)
 
 # Inference: the pose solvers, the matcher and the metrics (unit), then infer and eval end to end.
 canomap_unit_test(inference_unit_tests inference/pose_test.cpp inference/matching_test.cpp inference/instances_test.cpp inference/deformation_test.cpp
-  inference/turn_check_test.cpp inference/exposure_test.cpp)
+  inference/turn_check_test.cpp)
 target_link_libraries(inference_unit_tests PRIVATE canomap_inference canomap_trainer ${OpenCV_LIBS})
 target_include_directories(inference_unit_tests PRIVATE ${PROJECT_SOURCE_DIR}/inference/src)
 target_include_directories(inference_unit_tests SYSTEM PRIVATE ${OpenCV_INCLUDE_DIRS})

@@ -1,7 +1,6 @@
 #include "network.hpp"
 
 #include <algorithm>
-#include <array>
 #include <mutex>
 #include <cmath>
 #include <opencv2/dnn.hpp>
@@ -69,29 +68,6 @@ std::unique_ptr<Network> openOnnxNetwork(const std::filesystem::path& onnx, cons
 }
 
 InputTransform wholeImageView(const cv::Mat& bgr, const ModelFile& model) { return fitView(bgr.cols, bgr.rows, model.input_width, model.input_height); }
-
-double exposureGain(const cv::Mat& bgr, double target, double max_gain) {
-  if (target <= 0 || bgr.empty()) return 1;
-  if (bgr.type() != CV_8UC3) throw Error("auto-exposure expects an 8-bit BGR image");
-  std::array<double, 256> linear{};
-  for (int i = 0; i < 256; ++i) linear[size_t(i)] = std::pow(i / 255.0, 2.2);
-  double sum = 0;
-  for (int v = 0; v < bgr.rows; ++v) {
-    const cv::Vec3b* row = bgr.ptr<cv::Vec3b>(v);
-    for (int u = 0; u < bgr.cols; ++u) sum += 0.114 * linear[row[u][0]] + 0.587 * linear[row[u][1]] + 0.299 * linear[row[u][2]];
-  }
-  const double mean = sum / double(bgr.total());
-  return std::clamp(target / std::max(mean, 1e-6), 1.0, std::max(1.0, max_gain));
-}
-
-cv::Mat applyExposureGain(const cv::Mat& bgr, double gain) {
-  if (gain <= 1) return bgr;
-  cv::Mat lut(1, 256, CV_8U), out;
-  const double factor = std::pow(gain, 1 / 2.2);
-  for (int i = 0; i < 256; ++i) lut.at<uint8_t>(i) = cv::saturate_cast<uint8_t>(i * factor);
-  cv::LUT(bgr, lut, out);
-  return out;
-}
 
 std::vector<float> networkInput(const cv::Mat& bgr, const ModelFile& model, const InputTransform& t) {
   const int W = model.input_width, H = model.input_height;

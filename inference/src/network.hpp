@@ -68,10 +68,4 @@ std::vector<float> networkInput(const cv::Mat& bgr, const ModelFile& model, cons
 // The whole image, scaled to fit.
 InputTransform wholeImageView(const cv::Mat& bgr, const ModelFile& model);
 
-// Auto-exposure (PoseOptions::exposure_target): the gain in linear light that brings the image's
-// mean luminance up to `target`, within [1, max_gain] (1: bright enough, or target 0), and the
-// image under it (every sRGB value times gain^(1/2.2), saturating).
-double exposureGain(const cv::Mat& bgr, double target, double max_gain);
-cv::Mat applyExposureGain(const cv::Mat& bgr, double gain);
-
 }  // namespace canomap::inference

@@ -270,6 +270,7 @@ Sample makeSample(const ImageRecord& r, const TrainingSet& set, const AugmentOpt
   auto uniform = [&](double a, double b) { return a + (b - a) * (double(rng() >> 11) * 0x1.0p-53); };
   cv::Mat bgr = cv::imread(r.image.string(), cv::IMREAD_COLOR);
   if (bgr.empty()) throw InputError(r.image, "", "cannot decode the image");
+  bgr = applyExposureGain(bgr, exposureGain(bgr, o.exposure_target, o.max_exposure_gain));
   // Instance labels per pixel: the dense instance map, or the RLE masks.
   if (bgr.cols != r.width || bgr.rows != r.height)
     throw InputError(r.coco_file, "images[" + r.image.filename().string() + "]", "says " + std::to_string(r.width) + "x" + std::to_string(r.height) +

@@ -15,6 +15,7 @@
 #include "canomap/core/mesh.hpp"
 #include "canomap/core/npy.hpp"
 #include "canomap/trainer/input_view.hpp"
+#include "canomap/trainer/input_view.hpp"
 
 namespace canomap::trainer {
 
@@ -92,6 +93,9 @@ std::vector<uint8_t> rasterizePolygons(const std::vector<std::vector<double>>& p
 struct AugmentOptions {
   int width = 320, height = 240;  // network input
   bool augment = true;            // false: scale to fit, centred, no flip or photometric changes
+  // Auto-exposure of every frame before its view and augmentation, as inference applies it
+  // (input_view.hpp): a dim frame is seen as inference will see it. 0: off.
+  double exposure_target = kExposureTarget, max_exposure_gain = kMaxExposureGain;
   double flip_probability = 0.5;
   double flip_max_residual = 0.03;  // objects whose flip_residual exceeds it are not flipped
   // Whole-image samples: the image scaled by s * (scale to fit), s log-uniform in [scale_min, scale_max].

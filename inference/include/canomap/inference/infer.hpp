@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "canomap/core/dataset_objects.hpp"
+#include "canomap/trainer/input_view.hpp"
 
 namespace canomap {
 
@@ -34,12 +35,10 @@ struct PoseOptions {
   // Models trained on instance crops: a second network pass on each instance's crop gives its
   // mask and canonical map (false: the whole image's maps only).
   bool instance_crops = true;
-  // Auto-exposure: a frame darker than the training frames (a dim room) is brightened before the
-  // network sees it, in linear light (sRGB taken as linear^(1/2.2), as the trainer's exposure
-  // augmentation does), until its mean luminance reaches exposure_target, by a gain of at most
-  // max_exposure_gain. A brighter frame is left as it is. 0.15 is the 5th percentile of the
-  // tabletop recipe's frames (median 0.38), docs/inference.md. 0: off.
-  double exposure_target = 0.15, max_exposure_gain = 16;
+  // Auto-exposure (trainer/input_view.hpp, as training applies it to its frames): a frame darker
+  // than exposure_target (mean luminance in linear light) is brightened to it, by a gain of at
+  // most max_exposure_gain, before the network sees it. 0: off.
+  double exposure_target = kExposureTarget, max_exposure_gain = kMaxExposureGain;
   int min_pixels = 40;       // smaller instances are dropped
   // Fit a deformation field (inference/deformation.hpp) where the rigid pose leaves many matches
   // unexplained; parts and grasps then follow it (with depth, default method only).

@@ -17,6 +17,17 @@ void writeNetworkInput(const cv::Mat& rgb, float* planes);
 // reflection: a reflected copy of an object would be a second object labelled background.
 constexpr double kPadBgr[3] = {255.0 * 0.406, 255.0 * 0.456, 255.0 * 0.485};
 
+// Auto-exposure, before training's augmentation and before inference's network: a frame whose
+// mean luminance in linear light (sRGB taken as linear^(1/2.2)) is under `target` is brightened to
+// it by a gain of at most max_gain (every sRGB value times gain^(1/2.2), saturating); a brighter
+// frame is left as it is. 0.15 is the 5th percentile of the tabletop recipe's frames (median
+// 0.38): a dim room's frames (0.005-0.1) are darker than any view the trainer's exposure
+// augmentation makes of them.
+constexpr double kExposureTarget = 0.15, kMaxExposureGain = 16;
+// The gain, in [1, max_gain] (1 also for target 0: off), and the 8-bit BGR image under it.
+double exposureGain(const cv::Mat& bgr, double target, double max_gain);
+cv::Mat applyExposureGain(const cv::Mat& bgr, double gain);
+
 // input pixel = scale * image pixel + (tx, ty), centres at integers.
 struct ViewTransform {
   double scale = 1, tx = 0, ty = 0;

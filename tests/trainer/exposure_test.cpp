@@ -1,5 +1,5 @@
-// Auto-exposure (PoseOptions::exposure_target): a dark frame is brought up to the target mean
-// luminance in linear light, a bright one is left alone.
+// Auto-exposure (input_view.hpp; training and inference apply it): a dark frame is brought up to
+// the target mean luminance in linear light, a bright one is left alone.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -7,10 +7,9 @@
 #include <random>
 
 #include "canomap/core/error.hpp"
-#include "network.hpp"
+#include "canomap/trainer/input_view.hpp"
 
 using namespace canomap;
-using namespace canomap::inference;
 
 namespace {
 
