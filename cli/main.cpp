@@ -221,6 +221,10 @@ int main(int argc, char** argv) {
         ->check(CLI::NonNegativeNumber)->capture_default_str();
     c->add_option("--centre-threshold", p.centre_threshold, "Instance centre heatmap threshold")->check(CLI::Range(0.01, 0.99))->capture_default_str();
     c->add_flag("!--no-crops", p.instance_crops, "Models trained on instance crops: decode every instance from the whole image's maps, without the second pass on its crop");
+    c->add_option("--crop-extent", p.crop_extent, "Instance crops: the box's longer side as a fraction of the input (0: the middle of the model's training range)")
+        ->check(CLI::Range(0.0, 1.0))->capture_default_str();
+    c->add_option("--box-refinements", p.box_refinements, "Instance crops: crop again around the box of the mask a crop gave, up to this many times")
+        ->check(CLI::Range(0, 5))->capture_default_str();
     c->add_option("--exposure-target", p.exposure_target,
                   "Auto-exposure: brighten a darker frame (in linear light) until its mean luminance is this (0..1; 0: off)")
         ->check(CLI::Range(0.0, 1.0))->capture_default_str();

@@ -210,6 +210,16 @@ std::vector<InstanceBox> instanceBoxes(const OutputMaps& whole, const PoseOption
   return boxes;
 }
 
+InstanceBox maskBox(const InstanceResult& inst, int width, int height) {
+  int u0 = width, u1 = -1, v0 = height, v1 = -1;
+  for (int v = 0; v < height && !inst.mask.empty(); ++v)
+    for (int u = 0; u < width; ++u)
+      if (inst.mask[size_t(v) * width + u]) u0 = std::min(u0, u), u1 = std::max(u1, u), v0 = std::min(v0, v), v1 = std::max(v1, v);
+  if (u1 < 0) return {inst.object, 0, 0, 0, 0};
+  // Pixel-centre coordinates, the size in pixels: a COCO box [u0, v0, u1 - u0 + 1, v1 - v0 + 1].
+  return {inst.object, (u0 + u1) / 2.0, (v0 + v1) / 2.0, double(u1 - u0 + 1), double(v1 - v0 + 1)};
+}
+
 InstanceResult decodeView(const InstanceView& view, int width, int height, const PoseOptions& o) {
   InstanceResult inst;
   const InstanceBox& box = view.box;
@@ -301,13 +311,31 @@ Prediction Estimator::predict(const Frame& frame, const PoseOptions& o, double* 
   const cv::Mat bgr = applyExposureGain(frame.bgr, gain);
   Prediction p{OutputMaps(network_->run(networkInput(bgr, model_, whole_view)), model_, whole_view), {}, gain};
   if (model_.crop_extent > 0 && o.instance_crops) {
-    for (const InstanceBox& box : instanceBoxes(p.whole, o)) {
+    const double extent = o.crop_extent > 0 ? o.crop_extent : model_.crop_extent;
+    auto crop = [&](const InstanceBox& box) {
       // At most 8x the whole image's scale: a box of a few pixels is a false peak, not an object.
       const int W = model_.input_width, H = model_.input_height;
-      ViewTransform view = cropView(box.u, box.v, box.w, box.h, model_.crop_extent, W, H);
+      ViewTransform view = cropView(box.u, box.v, box.w, box.h, extent, W, H);
       const double max_scale = 8 * whole_view.scale;
       if (view.scale > max_scale) view = {max_scale, (W - 1) / 2.0 - box.u * max_scale, (H - 1) / 2.0 - box.v * max_scale};
-      p.views.push_back({box, OutputMaps(network_->run(networkInput(bgr, model_, view)), model_, view)});
+      return InstanceView{box, OutputMaps(network_->run(networkInput(bgr, model_, view)), model_, view)};
+    };
+    for (const InstanceBox& box : instanceBoxes(p.whole, o)) {
+      InstanceView view = crop(box);
+      // The whole image's box of a small object is coarse (its size head reads a few stride-4
+      // cells), so its crop shows it off the size training cropped at. The crop's own mask, at
+      // up to 8x the resolution, gives its box again, and the crop is taken again around that
+      // (as a cascade's second stage refines a detector's box).
+      for (int r = 0; r < o.box_refinements; ++r) {
+        const InstanceResult seen = decodeView(view, frame.bgr.cols, frame.bgr.rows, o);
+        if (seen.mask_pixels < o.min_pixels) break;
+        const InstanceBox refined = maskBox(seen, frame.bgr.cols, frame.bgr.rows);
+        const double size = std::max(view.box.w, view.box.h);
+        const double change = std::max({std::abs(std::log(std::max(refined.w, refined.h) / size)), std::hypot(refined.u - view.box.u, refined.v - view.box.v) / size});
+        if (change < o.box_refinement_tolerance) break;
+        view = crop(refined);
+      }
+      p.views.push_back(std::move(view));
     }
   }
   if (ms) *ms = msSince(t0);

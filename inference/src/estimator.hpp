@@ -114,6 +114,8 @@ std::vector<InstanceBox> instanceBoxes(const OutputMaps& whole, const PoseOption
 // peak nearest the crop's centre; the mask is sampled at every image pixel the crop covers.
 // Empty (mask_pixels 0) when the crop shows none.
 InstanceResult decodeView(const InstanceView& view, int width, int height, const PoseOptions& options);
+// The box of an instance's mask (as the training crops' COCO boxes: the visible pixels' extent).
+InstanceBox maskBox(const InstanceResult& instance, int width, int height);
 
 class Estimator {
  public:

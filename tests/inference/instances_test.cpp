@@ -155,6 +155,21 @@ TEST(Instances, ACropsMaskKeepsThePiecesThatReachIntoTheBox) {
   EXPECT_EQ(left, 0);
 }
 
+TEST(Instances, AMasksBoxIsItsPixelsExtentAsCocoBoxesAre) {
+  InstanceResult inst;
+  inst.object = 0;
+  const int width = 40, height = 30;
+  EXPECT_EQ(maskBox(inst, width, height).w, 0);  // no mask
+  inst.mask.assign(size_t(width) * height, 0);
+  for (int v = 5; v <= 12; ++v)
+    for (int u = 10; u <= 29; ++u) inst.mask[size_t(v) * width + u] = 1;
+  const InstanceBox box = maskBox(inst, width, height);
+  EXPECT_DOUBLE_EQ(box.w, 20);  // COCO [10, 5, 20, 8]
+  EXPECT_DOUBLE_EQ(box.h, 8);
+  EXPECT_DOUBLE_EQ(box.u, 10 + 20 / 2.0 - 0.5);  // the trainer's crop centre: x + w / 2 - 0.5
+  EXPECT_DOUBLE_EQ(box.v, 5 + 8 / 2.0 - 0.5);
+}
+
 TEST(Instances, BoxesComeFromPeaksOrFromTheObjectsPixels) {
   const ModelFile model = tinyModel();
   Maps m;

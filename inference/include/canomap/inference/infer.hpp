@@ -35,6 +35,14 @@ struct PoseOptions {
   // Models trained on instance crops: a second network pass on each instance's crop gives its
   // mask and canonical map (false: the whole image's maps only).
   bool instance_crops = true;
+  // The crop's extent: its box's longer side as a fraction of the input (0: the middle of the
+  // range the model was trained on).
+  double crop_extent = 0;
+  // A crop is taken again around the box of the mask it gave, up to box_refinements times, while
+  // that box differs from the one cropped by more than box_refinement_tolerance (the larger of
+  // its size's log-ratio and its centre's shift over the size). 0: one crop per instance.
+  int box_refinements = 1;
+  double box_refinement_tolerance = 0.1;
   // Auto-exposure (trainer/input_view.hpp, as training applies it to its frames): a frame darker
   // than exposure_target (mean luminance in linear light) is brightened to it, by a gain of at
   // most max_exposure_gain, before the network sees it. 0: off.
