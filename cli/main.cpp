@@ -225,6 +225,9 @@ int main(int argc, char** argv) {
         ->check(CLI::Range(0.0, 1.0))->capture_default_str();
     c->add_option("--box-refinements", p.box_refinements, "Instance crops: crop again around the box of the mask a crop gave, up to this many times")
         ->check(CLI::Range(0, 5))->capture_default_str();
+    c->add_option("--box-refinement-tolerance", p.box_refinement_tolerance,
+                  "Instance crops: crop again only where the mask's box differs by more than this (size log-ratio, centre shift over size)")
+        ->check(CLI::Range(0.0, 10.0))->capture_default_str();
     c->add_option("--exposure-target", p.exposure_target,
                   "Auto-exposure: brighten a darker frame (in linear light) until its mean luminance is this (0..1; 0: off)")
         ->check(CLI::Range(0.0, 1.0))->capture_default_str();
