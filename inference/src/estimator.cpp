@@ -269,7 +269,7 @@ InstanceResult decodeView(const InstanceView& view, int width, int height, const
     keep[size_t(std::min_element(nearest_piece.begin() + 1, nearest_piece.end()) - nearest_piece.begin())] = 1;
   for (int v = v0; v <= v1; ++v)
     for (int u = u0; u <= u1; ++u) {
-      if (!keep[size_t(labels(v - v0, u - u0))] || labels(v - v0, u - u0) == 0) continue;
+      if (!keep[size_t(labels(v - v0, u - u0))]) continue;  // background (label 0) is never kept
       if (inst.mask.empty()) inst.mask.assign(size_t(width) * height, 0);
       inst.mask[size_t(v) * width + u] = 1;
       ++inst.mask_pixels;

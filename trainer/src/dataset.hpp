@@ -15,7 +15,6 @@
 #include "canomap/core/mesh.hpp"
 #include "canomap/core/npy.hpp"
 #include "canomap/trainer/input_view.hpp"
-#include "canomap/trainer/input_view.hpp"
 
 namespace canomap::trainer {
 
