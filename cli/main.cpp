@@ -232,6 +232,10 @@ int main(int argc, char** argv) {
                   "Auto-exposure: brighten a darker frame (in linear light) until its mean luminance is this (0..1; 0: off)")
         ->check(CLI::Range(0.0, 1.0))->capture_default_str();
     c->add_option("--max-exposure-gain", p.max_exposure_gain, "Auto-exposure's largest gain (linear light)")->check(CLI::Range(1.0, 1000.0))->capture_default_str();
+    c->add_flag("!--no-mask-from-pose", p.mask_from_pose, "Keep the network's masks: do not redraw each instance's mask from its pose and the depth image");
+    c->add_option("--mask-depth-tolerance", p.mask_depth_tolerance,
+                  "Masks from poses: a pixel of the posed mesh is the object's where the depth image lies within this fraction of the diameter")
+        ->check(CLI::Range(1e-4, 1.0))->capture_default_str();
     c->add_option("--min-pixels", p.min_pixels, "Drop instances with fewer mask pixels")->check(CLI::Range(1, 100000000))->capture_default_str();
     c->add_option("--seed", p.seed, "RANSAC seed")->capture_default_str();
   };

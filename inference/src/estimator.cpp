@@ -210,6 +210,73 @@ std::vector<InstanceBox> instanceBoxes(const OutputMaps& whole, const PoseOption
   return boxes;
 }
 
+// The network's mask is read from stride-4 maps and blurs at the silhouette; a posed mesh that
+// lies on the depth image has the silhouette at the image's own resolution, and leaves out what
+// occludes it.
+void redrawMaskFromPose(InstanceResult& inst, const Frame& frame, const ModelObject& object, const RayCaster& caster, const Vertices& deformed_cam,
+                        const PoseOptions& o) {
+  const int W = frame.bgr.cols, H = frame.bgr.rows;
+  const CameraIntrinsics& K = frame.camera;
+  std::unique_ptr<RayCaster> deformed;
+  const RayCaster* mesh = &caster;
+  Pose T_world_cam = inst.T_cam_obj.inverse();  // the caster's world is the object frame
+  SilhouetteWindow window;
+  if (deformed_cam.rows() > 0) {
+    deformed = std::make_unique<RayCaster>(1);
+    deformed->addMesh(deformed_cam, object.faces, Pose::Identity());
+    deformed->commit();
+    mesh = deformed.get();
+    T_world_cam = Pose::Identity();
+    window = silhouetteWindow(K, deformed_cam, Pose::Identity(), 0);
+  } else {
+    window = silhouetteWindow(K, object.vertices, inst.T_cam_obj, 0);
+  }
+  if (window.behind) return;
+  // The window also covers the network's mask (pieces beyond the posed mesh are looked at).
+  int u0 = window.rect.x, v0 = window.rect.y, u1 = window.rect.x + window.rect.width - 1, v1 = window.rect.y + window.rect.height - 1;
+  for (int v = 0; v < H; ++v)
+    for (int u = 0; u < W; ++u)
+      if (inst.mask[size_t(v) * W + u]) u0 = std::min(u0, u), u1 = std::max(u1, u), v0 = std::min(v0, v), v1 = std::max(v1, v);
+  u0 = std::max(0, u0), v0 = std::max(0, v0), u1 = std::min(W - 1, u1), v1 = std::min(H - 1, v1);
+  if (u1 < u0 || v1 < v0) return;
+  const PixelHits hits = mesh->cast(K, T_world_cam, PixelRect{u0, v0, u1 - u0 + 1, v1 - v0 + 1});
+  // The depth tolerance: a fraction of the diameter, or three times ICP's residual where the depth is noisier.
+  const double tolerance = std::max(o.mask_depth_tolerance * object.diameter_m, 3 * std::max(0.0, inst.icp_rms_m));
+  // `drawn`: the posed mesh where the depth image agrees with it. `other`: the network's pixels
+  // that the posed mesh does not explain (beyond its silhouette, or where the depth image shows a
+  // surface in front of or behind it).
+  cv::Mat drawn(H, W, CV_8U, cv::Scalar(0)), other(H, W, CV_8U, cv::Scalar(0));
+  for (int v = v0; v <= v1; ++v)
+    for (int u = u0; u <= u1; ++u) {
+      const float zr = hits.depth[hits.index(u, v)], zo = frame.depth_m.at(u, v);
+      const bool network = inst.mask[size_t(v) * W + u];
+      // Where depth is missing (a sensor drops it at depth edges and on dark surfaces), the posed mesh decides.
+      const bool on = zr > 0 && (!(zo > 0 && std::isfinite(zo)) || std::abs(double(zo) - zr) < tolerance);
+      drawn.at<uint8_t>(v, u) = on;
+      other.at<uint8_t>(v, u) = network && !on;
+    }
+  // The network's blur at the silhouette is a band a few pixels wide, which an opening removes; a
+  // part the pose does not follow (bent, where no field was kept) is wider, and stays.
+  const int radius = std::max(2, int(std::lround(0.03 * std::sqrt(double(inst.mask_pixels)))));
+  cv::morphologyEx(other, other, cv::MORPH_OPEN, cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(2 * radius + 1, 2 * radius + 1)));
+  // The pose is trusted where the mesh it draws overlaps the network's mask by IoU >= mask_min_agreement.
+  int64_t both = 0, on = 0, pixels = 0;
+  for (int v = 0; v < H; ++v)
+    for (int u = 0; u < W; ++u) {
+      const bool d = drawn.at<uint8_t>(v, u);
+      on += d;
+      both += d && inst.mask[size_t(v) * W + u];
+      pixels += d || other.at<uint8_t>(v, u);
+    }
+  const double agreement = double(both) / double(on + inst.mask_pixels - both);
+  if (pixels < o.min_pixels || agreement < o.mask_min_agreement) return;
+  cv::bitwise_or(drawn, other, drawn);
+  inst.network_mask = inst.mask;
+  for (int v = 0; v < H; ++v)
+    for (int u = 0; u < W; ++u) inst.mask[size_t(v) * W + u] = drawn.at<uint8_t>(v, u);
+  inst.mask_pixels = int(pixels);
+}
+
 InstanceBox maskBox(const InstanceResult& inst, int width, int height) {
   int u0 = width, u1 = -1, v0 = height, v1 = -1;
   for (int v = 0; v < height && !inst.mask.empty(); ++v)
@@ -288,6 +355,9 @@ Estimator::Estimator(const fs::path& cmap, const fs::path& onnx, const fs::path&
     normals_.push_back(vertexNormals(o.vertices, o.faces));
     trees_.push_back(std::make_unique<PointKdTree>(o.vertices));
     principal_.push_back(principalAxes(o.vertices));
+    casters_.push_back(std::make_unique<RayCaster>());
+    casters_.back()->addMesh(o.vertices, o.faces, Pose::Identity());
+    casters_.back()->commit();
     const Eigen::Vector3d lo = o.vertices.colwise().minCoeff(), hi = o.vertices.colwise().maxCoeff();
     std::vector<cv::Vec3b> c(size_t(o.vertex_count));
     for (int64_t i = 0; i < o.vertex_count; ++i)
@@ -660,6 +730,8 @@ FrameResult Estimator::solve(const Frame& frame, const Prediction& prediction, c
       }
       inst.parts.push_back(pr);
     }
+    if (inst.ok && have_depth && o.mask_from_pose && !o.paper)
+      redrawMaskFromPose(inst, frame, object, *casters_[size_t(inst.object)], deformed_cam, o);
     result.pose_ms += msSince(t0);
   }
   return result;

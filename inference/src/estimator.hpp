@@ -10,6 +10,7 @@
 #include <string>
 #include <vector>
 
+#include "canomap/annotator/raycast.hpp"
 #include "canomap/core/camera.hpp"
 #include "canomap/core/image.hpp"
 #include "canomap/core/kdtree.hpp"
@@ -60,6 +61,8 @@ struct InstanceResult {
   double icp_rms_m = -1;
   int mask_pixels = 0;
   std::vector<uint8_t> mask;  // image-sized, 1 inside the instance
+  // The network's own mask where PoseOptions::mask_from_pose redrew `mask` (else empty: `mask` is it).
+  std::vector<uint8_t> network_mask;
   // The sampled pixels and their nearest vertex (as matched, before any mirror), for overlays
   // and correspondence metrics.
   std::vector<Eigen::Vector2i> pixels;
@@ -117,6 +120,15 @@ InstanceResult decodeView(const InstanceView& view, int width, int height, const
 // The box of an instance's mask (as the training crops' COCO boxes: the visible pixels' extent).
 InstanceBox maskBox(const InstanceResult& instance, int width, int height);
 
+// PoseOptions::mask_from_pose on an instance with a pose and a frame with depth: its mask becomes
+// the pixels where the posed mesh lies on the depth image, plus the network's pixels the mesh does
+// not explain in pieces wider than the network's blur at a silhouette (a part the pose does not
+// follow); `network_mask` keeps the network's. Left as it is where the two overlap by IoU under
+// options.mask_min_agreement. `caster`: the object's mesh in the object frame; `deformed_cam`: the
+// mesh as a kept deformation field places it (camera frame; no rows: the rigid pose).
+void redrawMaskFromPose(InstanceResult& instance, const Frame& frame, const ModelObject& object, const RayCaster& caster, const Vertices& deformed_cam,
+                        const PoseOptions& options);
+
 class Estimator {
  public:
   // `onnx` empty: the network runs on libtorch from the model file.
@@ -142,6 +154,7 @@ class Estimator {
   std::vector<Vertices> normals_;
   std::vector<std::unique_ptr<PointKdTree>> trees_;  // over each object's canonical vertices (ICP)
   std::vector<Pose> principal_;  // per object: its centroid and principal axes (the turn check's half-turns)
+  std::vector<std::unique_ptr<RayCaster>> casters_;  // per object: its mesh in the object frame (masks from poses)
   std::vector<std::vector<cv::Vec3b>> colours_;
 };
 

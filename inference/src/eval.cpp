@@ -49,6 +49,7 @@ struct TargetScore {
   double visib_fract = 0;
   int px_visib = 0;
   double iou = 0;
+  double network_iou = 0;  // of the network's own mask (before PoseOptions::mask_from_pose)
   double corr_median = -1, corr_gps = -1;  // geodesic error / diameter of the matched pixels
   int corr_points = 0;
   std::vector<double> adds, add, mssd, mspd, rot_deg, trans_m;  // per variant (+inf: no estimate)
@@ -61,6 +62,10 @@ struct TargetScore {
     bool inferred = true;  // poses from the model, or the ground truth
     bool planned = false, at_rest = true, lifted = false, handed_off = false;
     std::string target, handoff_target;  // what arm 1 and arm 2 grasped (a part, mid, centre, ...)
+    // Arm 1's target: its matched pixels (-1: not a part) and how far the observation placed it
+    // from where it really was (the same part, or the centroid, of the ground truth; -1: unknown).
+    int target_correspondences = -1;
+    double target_error_m = -1;
     std::string note;
   };
   std::vector<GraspTrial> grasps;
@@ -97,6 +102,18 @@ std::vector<TargetScore::GraspTrial> graspTrials(const EvalOptions& o, const Gri
     }
     t.planned = true;
     t.target = plan.grasp.target;
+    const ObjectObservation& seen = t.inferred ? *inferred : truth;
+    auto partOf = [&](const ObjectObservation& ob) -> const PartObservation* {
+      for (const PartObservation& p : ob.parts)
+        if (p.name == t.target) return &p;
+      return nullptr;
+    };
+    if (const PartObservation* p = partOf(seen)) {
+      t.target_correspondences = p->correspondences;
+      if (const PartObservation* q = partOf(truth)) t.target_error_m = (p->position - q->position).norm();
+    } else if (t.target == "centre") {
+      t.target_error_m = (seen.vertices.colwise().mean() - truth.vertices.colwise().mean()).norm();
+    }
     if (plan.has_handoff) t.handoff_target = plan.handoff_grasp.target;
     const SimResult r = simulateGrasp(plan, real, g);
     t.at_rest = r.at_rest;
@@ -315,6 +332,10 @@ EvalReport runEval(const EvalOptions& o) {
         // Correspondences: the predicted vertex of each sampled pixel that shows this target.
         if (match[g] >= 0) {
           const InstanceResult& inst = pred[size_t(match[g])];
+          const std::vector<uint8_t>& own = inst.network_mask.empty() ? inst.mask : inst.network_mask;
+          int64_t inter = 0, uni = 0;
+          for (size_t i = 0; i < t.mask.size(); ++i) inter += t.mask[i] & own[i], uni += t.mask[i] | own[i];
+          s.network_iou = uni > 0 ? double(inter) / double(uni) : 0;
           std::vector<double> errs;
           double gps = 0;
           const double kappa = 0.15 * mo.diameter_m;
@@ -436,13 +457,15 @@ EvalReport runEval(const EvalOptions& o) {
   }
 
   // M1 and correspondences.
-  std::vector<double> ious, corr, gps;
+  std::vector<double> ious, network_ious, corr, gps;
   for (const auto& s : scores) {
     ious.push_back(s.iou);
+    network_ious.push_back(s.network_iou);
     if (s.corr_median >= 0) corr.push_back(s.corr_median), gps.push_back(s.corr_gps);
   }
   report.m1 = double(std::count_if(ious.begin(), ious.end(), [](double x) { return x >= 0.5; })) / double(ious.size());
   report.mean_iou = std::accumulate(ious.begin(), ious.end(), 0.0) / double(ious.size());
+  report.mean_network_iou = std::accumulate(network_ious.begin(), network_ious.end(), 0.0) / double(network_ious.size());
   report.median_geodesic_error = corr.empty() ? -1 : median(corr);
   {
     std::vector<double> px;
@@ -455,6 +478,10 @@ EvalReport runEval(const EvalOptions& o) {
   md << "| " << scores.size() << " | " << pct(report.m1) << " | " << num(std::accumulate(ious.begin(), ious.end(), 0.0) / ious.size(), "%.3f") << " | "
      << num(median(ious), "%.3f") << " | " << num(median(corr), "%.3f") << " | "
      << num(gps.empty() ? NAN : std::accumulate(gps.begin(), gps.end(), 0.0) / gps.size(), "%.3f") << " |\n\n";
+  md << "Masks drawn from the poses (docs/inference.md; `--no-mask-from-pose` turns it off): "
+     << (o.pose.mask_from_pose ? "on" : "off") << ". The network's own masks: mean IoU " << num(report.mean_network_iou, "%.3f") << ", median "
+     << num(median(network_ious), "%.3f") << ", M1 "
+     << pct(double(std::count_if(network_ious.begin(), network_ious.end(), [](double x) { return x >= 0.5; })) / double(network_ious.size())) << ".\n\n";
 
   // Poses per variant and kind.
   md << "## Object poses\n\nADD-S / ADD recall at 10% of the diameter; MSSD and MSPD: BOP19's average recall over its thresholds "
@@ -555,13 +582,14 @@ EvalReport runEval(const EvalOptions& o) {
           if (st == "best" && !inf && kind == 1) report.m3_rigid_truth = lifted / nn, report.m4_rigid_truth = handed / nn;
         }
     std::ostringstream gcsv;
-    gcsv << "scene_id,im_id,gt_id,deformed,strategy,poses,planned,target,handoff_target,at_rest,lifted,handed_off,note\n";
+    gcsv << "scene_id,im_id,gt_id,deformed,strategy,poses,planned,target,target_correspondences,target_error_m,handoff_target,at_rest,lifted,handed_off,"
+            "note\n";
     for (const auto& sc : scores)
       for (const auto& t : sc.grasps) {
         std::string note = t.note;
         std::replace(note.begin(), note.end(), '"', '\'');
         gcsv << sc.scene_id << "," << sc.im_id << "," << sc.gt_id << "," << int(sc.deformed) << "," << t.strategy << "," << (t.inferred ? "inferred" : "truth")
-             << "," << int(t.planned) << "," << t.target << "," << t.handoff_target << "," << int(t.at_rest) << "," << int(t.lifted) << "," << int(t.handed_off) << ",\"" << note << "\"\n";
+             << "," << int(t.planned) << "," << t.target << "," << t.target_correspondences << "," << t.target_error_m << "," << t.handoff_target << "," << int(t.at_rest) << "," << int(t.lifted) << "," << int(t.handed_off) << ",\"" << note << "\"\n";
       }
     writeFileAtomic(o.output / "grasps.csv", gcsv.str());
   }
@@ -638,14 +666,14 @@ EvalReport runEval(const EvalOptions& o) {
   // Per-target numbers.
   std::ostringstream csv;
   csv << "scene_id,im_id,gt_id,obj_id,deformed,visib_fract,px_visib,iou,corr_median_ge,corr_gps,corr_points,method,adds_m,add_m,mssd_m,mspd_px,rot_deg,trans_m,"
-         "parts_visible,parts_median_err_m\n";
+         "parts_visible,parts_median_err_m,network_iou\n";
   for (const auto& s : scores)
     for (size_t v = 0; v < NV; ++v) {
       std::vector<double> pe = s.part_err_m[v];
       csv << s.scene_id << "," << s.im_id << "," << s.gt_id << "," << s.obj_id << "," << int(s.deformed) << "," << s.visib_fract << "," << s.px_visib << ","
           << s.iou << "," << s.corr_median << "," << s.corr_gps << "," << s.corr_points << ",\"" << variants[v].name << "\"," << s.adds[v] << "," << s.add[v]
           << "," << s.mssd[v] << "," << s.mspd[v] << "," << s.rot_deg[v] << "," << s.trans_m[v] << ","
-          << std::accumulate(s.part_visible[v].begin(), s.part_visible[v].end(), 0) << "," << (pe.empty() ? NAN : median(pe)) << "\n";
+          << std::accumulate(s.part_visible[v].begin(), s.part_visible[v].end(), 0) << "," << (pe.empty() ? NAN : median(pe)) << "," << s.network_iou << "\n";
     }
   writeFileAtomic(o.output / "frames.csv", csv.str());
   // Per part: where each part's predicted origin was against its true centroid.
@@ -683,19 +711,19 @@ std::vector<EvalReport> runEvalAcross(const EvalOptions& o, const std::vector<fs
   std::ostringstream md, csv;
   md << "# canomap eval across datasets\n\n- model: `" << o.model.string() << "`\n- ratio: each dataset's median geodesic error over the first's ("
      << names.front() << ")\n- object size: the targets' median visible pixels, and as a share of the image width (the square root of the pixels over the width)\n\n";
-  md << "| dataset | targets | object size | M1 | mean mask IoU | median geodesic error / diameter | ratio | ADD-S 0.1d rigid | ADD-S 0.1d deformed | MSSD AR | MSPD AR |\n"
-        "|---|---|---|---|---|---|---|---|---|---|---|\n";
-  csv << "dataset,targets,median_visible_pixels,m1,mean_iou,median_geodesic_error,ratio,adds_rigid,adds_deformed,mssd,mspd\n";
+  md << "| dataset | targets | object size | M1 | mean mask IoU | network's mask IoU | median geodesic error / diameter | ratio | ADD-S 0.1d rigid | ADD-S 0.1d deformed | MSSD AR | MSPD AR |\n"
+        "|---|---|---|---|---|---|---|---|---|---|---|---|\n";
+  csv << "dataset,targets,median_visible_pixels,m1,mean_iou,median_geodesic_error,ratio,adds_rigid,adds_deformed,mssd,mspd,mean_network_iou\n";
   for (size_t i = 0; i < reports.size(); ++i) {
     const EvalReport& r = reports[i];
     const double ratio = first.median_geodesic_error > 0 && r.median_geodesic_error >= 0 ? r.median_geodesic_error / first.median_geodesic_error : NAN;
     const double side = r.image_width > 0 ? std::sqrt(r.median_visible_pixels) / r.image_width : NAN;
     md << "| [" << names[i] << "](" << names[i] << "/report.md) | " << r.instances << " | " << num(r.median_visible_pixels, "%.0f") << " px ("
-       << pct(side) << ") | " << pct(r.m1) << " | " << num(r.mean_iou, "%.3f") << " | " << num(r.median_geodesic_error < 0 ? NAN : r.median_geodesic_error, "%.3f")
+       << pct(side) << ") | " << pct(r.m1) << " | " << num(r.mean_iou, "%.3f") << " | " << num(r.mean_network_iou, "%.3f") << " | " << num(r.median_geodesic_error < 0 ? NAN : r.median_geodesic_error, "%.3f")
        << " | " << num(ratio, "%.2f") << "x | " << pct(r.adds_rigid) << " | " << pct(r.adds_deformed) << " | " << num(r.mssd, "%.3f") << " | "
        << num(r.mspd, "%.3f") << " |\n";
     csv << names[i] << "," << r.instances << "," << r.median_visible_pixels << "," << r.m1 << "," << r.mean_iou << "," << r.median_geodesic_error << ","
-        << ratio << "," << r.adds_rigid << "," << r.adds_deformed << "," << r.mssd << "," << r.mspd << "\n";
+        << ratio << "," << r.adds_rigid << "," << r.adds_deformed << "," << r.mssd << "," << r.mspd << "," << r.mean_network_iou << "\n";
   }
   writeFileAtomic(o.output / "datasets.md", md.str());
   writeFileAtomic(o.output / "datasets.csv", csv.str());

@@ -85,6 +85,7 @@ json frameJson(const FrameRef& ref, const Frame& frame, const FrameResult& r, co
     instances.push_back({{"obj_id", obj_ids[size_t(inst.object)]},
                          {"object_name", est.model().objects[size_t(inst.object)].name},
                          {"mask_pixels", inst.mask_pixels},
+                         {"mask_from_pose", !inst.network_mask.empty()},
                          {"bbox", {x0, y0, x1 - x0 + 1, y1 - y0 + 1}},
                          {"view", {{"crop", inst.view >= 0}, {"scale", inst.view_scale}}},
                          {"object", object},

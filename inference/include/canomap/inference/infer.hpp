@@ -57,6 +57,13 @@ struct PoseOptions {
   bool turn_check = true;
   double turn_margin = 0.05;
   int part_min_correspondences = 12;  // a part with fewer matched pixels is reported not visible
+  // With depth, the instance's mask is redrawn from its pose (default method): the pixels where the
+  // posed mesh (deformed, where a field was kept) lies on the depth image within
+  // mask_depth_tolerance x diameter, plus the network's pixels beyond the posed mesh in pieces
+  // wider than a few pixels (a bent part no field followed). Where the drawn mask overlaps the
+  // network's by IoU < mask_min_agreement the pose is not trusted and the network's mask stays.
+  bool mask_from_pose = true;
+  double mask_depth_tolerance = 0.02, mask_min_agreement = 0.5;
   uint64_t seed = 0;
 };
 
@@ -108,6 +115,7 @@ struct EvalReport {
   int images = 0, instances = 0;
   double m1 = 0;                // instances with mask IoU >= 0.5
   double mean_iou = 0;
+  double mean_network_iou = 0;  // of the network's own masks (before PoseOptions::mask_from_pose)
   double median_geodesic_error = -1;  // median over targets of each target's median pixel error / diameter
   double adds_rigid = 0, adds_deformed = 0;  // ADD-S recall at 10% of the diameter (default method)
   double mssd = 0, mspd = 0;    // BOP's average recalls

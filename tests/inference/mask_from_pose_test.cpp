@@ -1,0 +1,172 @@
+// Masks drawn from poses (PoseOptions::mask_from_pose) on scenes ray-cast exactly: a box on a
+// table, seen by a camera 0.5 m away, with the network's mask stood in for by the true visible
+// mask grown by its blur at the silhouette. The redrawn mask is the true one; an occluder and a
+// piece the pose does not explain are handled; a wrong pose leaves the network's mask.
+#include <gtest/gtest.h>
+
+#include <opencv2/imgproc.hpp>
+
+#include "canomap/core/camera.hpp"
+#include "estimator.hpp"
+
+namespace canomap::inference {
+namespace {
+
+// An axis-aligned box (half sizes h) centred at c, as 12 triangles.
+void addBox(Vertices& v, Faces& f, const Eigen::Vector3d& c, const Eigen::Vector3d& h) {
+  const Eigen::Index base = v.rows();
+  v.conservativeResize(base + 8, 3);
+  for (int i = 0; i < 8; ++i)
+    v.row(base + i) = (c + Eigen::Vector3d((i & 1 ? 1 : -1) * h.x(), (i & 2 ? 1 : -1) * h.y(), (i & 4 ? 1 : -1) * h.z())).transpose();
+  const int quads[6][4] = {{0, 1, 3, 2}, {4, 6, 7, 5}, {0, 4, 5, 1}, {2, 3, 7, 6}, {0, 2, 6, 4}, {1, 5, 7, 3}};
+  const Eigen::Index fb = f.rows();
+  f.conservativeResize(fb + 12, 3);
+  for (int q = 0; q < 6; ++q) {
+    f.row(fb + 2 * q) << int(base + quads[q][0]), int(base + quads[q][1]), int(base + quads[q][2]);
+    f.row(fb + 2 * q + 1) << int(base + quads[q][0]), int(base + quads[q][2]), int(base + quads[q][3]);
+  }
+}
+
+struct Scene {
+  Frame frame;
+  ModelObject object;
+  Pose T_cam_obj = Pose::Identity();
+  std::vector<uint8_t> visible;  // the object's true visible pixels
+  int visible_pixels = 0;
+};
+
+// The object (a 12 x 8 x 6 cm box) on a table, the camera 0.5 m away and 40 degrees up; `extra`:
+// other boxes in the world (an occluder, a part the object's mesh lacks), `extra_is_object`: whether
+// their pixels count as the object's.
+Scene render(const std::vector<std::pair<Eigen::Vector3d, Eigen::Vector3d>>& extra = {}, bool extra_is_object = false) {
+  Scene sc;
+  CameraIntrinsics& K = sc.frame.camera;
+  K.width = 200, K.height = 150, K.fx = K.fy = 220, K.cx = 99.5, K.cy = 74.5;
+  addBox(sc.object.vertices, sc.object.faces, Eigen::Vector3d::Zero(), Eigen::Vector3d(0.06, 0.04, 0.03));
+  sc.object.diameter_m = 2 * Eigen::Vector3d(0.06, 0.04, 0.03).norm();
+  Pose T_world_obj = Pose::Identity();
+  T_world_obj.linear() = Eigen::AngleAxisd(0.4, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  T_world_obj.translation() << 0.01, 0.0, 0.03;
+  const Pose T_world_cam = lookAt(Eigen::Vector3d(0.0, -0.38, 0.33), Eigen::Vector3d(0, 0, 0.02), Eigen::Vector3d::UnitZ());
+  sc.T_cam_obj = T_world_cam.inverse() * T_world_obj;
+
+  RayCaster world(1);
+  const int object = world.addMesh(sc.object.vertices, sc.object.faces, T_world_obj);
+  Vertices tv, ev;
+  Faces tf, ef;
+  addBox(tv, tf, Eigen::Vector3d(0, 0, -0.01), Eigen::Vector3d(1, 1, 0.01));
+  world.addMesh(tv, tf, Pose::Identity());
+  for (const auto& [c, h] : extra) addBox(ev, ef, c, h);
+  const int other = ev.rows() ? world.addMesh(ev, ef, Pose::Identity()) : -1;
+  world.commit();
+  const PixelHits hits = world.cast(K, T_world_cam, PixelRect::image(K));
+  sc.frame.bgr = cv::Mat(K.height, K.width, CV_8UC3, cv::Scalar(128, 128, 128));
+  sc.frame.depth_m = Plane<float>(K.width, K.height, 0.f);
+  sc.visible.assign(size_t(K.width) * K.height, 0);
+  for (int v = 0; v < K.height; ++v)
+    for (int u = 0; u < K.width; ++u) {
+      const size_t i = hits.index(u, v);
+      sc.frame.depth_m.at(u, v) = hits.depth[i];
+      const bool is_object = hits.mesh[i] == object || (extra_is_object && hits.mesh[i] == other);
+      sc.visible[size_t(v) * K.width + u] = is_object;
+      sc.visible_pixels += is_object;
+    }
+  return sc;
+}
+
+// The network's mask as its blur at the silhouette makes it: the true mask grown by `grow` pixels.
+InstanceResult networkInstance(const Scene& sc, int grow) {
+  const int W = sc.frame.camera.width, H = sc.frame.camera.height;
+  cv::Mat m(H, W, CV_8U);
+  for (int i = 0; i < W * H; ++i) m.data[i] = sc.visible[size_t(i)];
+  cv::dilate(m, m, cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(2 * grow + 1, 2 * grow + 1)));
+  InstanceResult inst;
+  inst.ok = true;
+  inst.T_cam_obj = sc.T_cam_obj;
+  inst.mask.assign(m.data, m.data + W * H);
+  for (uint8_t x : inst.mask) inst.mask_pixels += x;
+  return inst;
+}
+
+double iou(const std::vector<uint8_t>& a, const std::vector<uint8_t>& b) {
+  int64_t both = 0, any = 0;
+  for (size_t i = 0; i < a.size(); ++i) both += a[i] && b[i], any += a[i] || b[i];
+  return double(both) / double(any);
+}
+
+void redraw(const Scene& sc, InstanceResult& inst) {
+  RayCaster caster(1);
+  caster.addMesh(sc.object.vertices, sc.object.faces, Pose::Identity());
+  caster.commit();
+  redrawMaskFromPose(inst, sc.frame, sc.object, caster, Vertices(), PoseOptions());
+}
+
+TEST(MaskFromPose, TheNetworksBlurredSilhouetteBecomesTheTrueOne) {
+  const Scene sc = render();
+  ASSERT_GT(sc.visible_pixels, 2000);
+  InstanceResult inst = networkInstance(sc, 3);
+  const double before = iou(inst.mask, sc.visible);
+  redraw(sc, inst);
+  ASSERT_FALSE(inst.network_mask.empty());
+  EXPECT_LT(before, 0.85);
+  EXPECT_GT(iou(inst.mask, sc.visible), 0.99);
+  EXPECT_EQ(iou(inst.network_mask, sc.visible), before);
+  int pixels = 0;
+  for (uint8_t x : inst.mask) pixels += x;
+  EXPECT_EQ(inst.mask_pixels, pixels);
+}
+
+TEST(MaskFromPose, DepthMissingAtTheSilhouetteLeavesItToThePosedMesh) {
+  // As a time-of-flight sensor drops depth at depth edges: no depth where a neighbour is 1 cm off.
+  Scene sc = render();
+  const Plane<float> exact = sc.frame.depth_m;
+  const int W = sc.frame.camera.width, H = sc.frame.camera.height;
+  int dropped = 0;
+  for (int v = 1; v + 1 < H; ++v)
+    for (int u = 1; u + 1 < W; ++u)
+      for (int k = 0; k < 9; ++k)
+        if (std::abs(exact.at(u + k % 3 - 1, v + k / 3 - 1) - exact.at(u, v)) > 0.01f) {
+          sc.frame.depth_m.at(u, v) = 0, ++dropped;
+          break;
+        }
+  ASSERT_GT(dropped, 100);
+  InstanceResult inst = networkInstance(sc, 3);
+  redraw(sc, inst);
+  EXPECT_GT(iou(inst.mask, sc.visible), 0.99);
+}
+
+TEST(MaskFromPose, WhatOccludesTheObjectStaysOut) {
+  // A wall standing between the camera and the object's left side.
+  const Scene sc = render({{Eigen::Vector3d(-0.04, -0.08, 0.07), Eigen::Vector3d(0.025, 0.005, 0.07)}});
+  const Scene whole = render();
+  ASSERT_LT(sc.visible_pixels, 0.85 * whole.visible_pixels);
+  InstanceResult inst = networkInstance(sc, 3);
+  redraw(sc, inst);
+  EXPECT_GT(iou(inst.mask, sc.visible), 0.97);
+}
+
+TEST(MaskFromPose, APieceThePoseDoesNotExplainIsKept) {
+  // A block on the object's end that its mesh lacks (as a bent part the pose does not follow): the
+  // network sees it as the object, the posed mesh does not cover it.
+  const Scene sc = render({{Eigen::Vector3d(0.1, 0.05, 0.03), Eigen::Vector3d(0.03, 0.03, 0.03)}}, true);
+  InstanceResult inst = networkInstance(sc, 3);
+  const double before = iou(inst.mask, sc.visible);
+  redraw(sc, inst);
+  ASSERT_FALSE(inst.network_mask.empty());
+  // The piece keeps the network's blur; the object's own silhouette does not.
+  EXPECT_GT(iou(inst.mask, sc.visible), before + 0.03);
+  EXPECT_GT(iou(inst.mask, sc.visible), 0.9);
+}
+
+TEST(MaskFromPose, AWrongPoseLeavesTheNetworksMask) {
+  const Scene sc = render();
+  InstanceResult inst = networkInstance(sc, 3);
+  const std::vector<uint8_t> network = inst.mask;
+  inst.T_cam_obj.translation() += inst.T_cam_obj.linear() * Eigen::Vector3d(0.1, 0, 0);
+  redraw(sc, inst);
+  EXPECT_TRUE(inst.network_mask.empty());
+  EXPECT_EQ(inst.mask, network);
+}
+
+}  // namespace
+}  // namespace canomap::inference
