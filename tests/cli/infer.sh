@@ -16,7 +16,7 @@ fail() { echo "FAIL: $*" >&2; exit 1; }
 "$CANOMAP" prepare /usr/share/assimp/models/Collada/duck.dae -o duck --diameter 0.12 -q > /dev/null
 "$CANOMAP" generate duck -o data -n 16 --resolution 160x120 --samples 4 --seed 2 -q > /dev/null
 "$CANOMAP" generate duck -o held -n 4 --resolution 160x120 --samples 4 --seed 9 -q > /dev/null
-"$CANOMAP" train data --steps 120 --batch 4 --input 160x120 --validate-every 1000 --seed 5 -j 2 -q -o run > /dev/null
+"$CANOMAP" train data --steps 240 --batch 4 --input 160x120 --validate-every 1000 --seed 5 -j 2 -q -o run > /dev/null
 "$CANOMAP" export run -o duck.cmap --onnx duck.onnx > /dev/null
 
 # Parts: the duck's front and back halves along its canonical x axis.
