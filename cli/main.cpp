@@ -228,6 +228,8 @@ int main(int argc, char** argv) {
     c->add_option("--box-refinement-tolerance", p.box_refinement_tolerance,
                   "Instance crops: crop again only where the mask's box differs by more than this (size log-ratio, centre shift over size)")
         ->check(CLI::Range(0.0, 10.0))->capture_default_str();
+    c->add_flag("!--no-leftover-instances", p.leftover_instances,
+                "Instance crops: do not crop what the whole image classes as an object but no instance holds (an instance the centre head missed)");
     c->add_option("--exposure-target", p.exposure_target,
                   "Auto-exposure: brighten a darker frame (in linear light) until its mean luminance is this (0..1; 0: off)")
         ->check(CLI::Range(0.0, 1.0))->capture_default_str();

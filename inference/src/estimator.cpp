@@ -210,6 +210,46 @@ std::vector<InstanceBox> instanceBoxes(const OutputMaps& whole, const PoseOption
   return boxes;
 }
 
+std::vector<InstanceBox> leftoverBoxes(const OutputMaps& whole, const std::vector<InstanceResult>& seen, int width, int height, const PoseOptions& o) {
+  std::vector<InstanceBox> boxes;
+  const InputTransform& t = whole.transform();
+  const int C = whole.objects(), w = whole.width(), h = whole.height();
+  const double cell_pixels = 16 / (t.scale * t.scale);  // image pixels per map cell
+  for (int obj = 0; obj < C; ++obj) {
+    std::vector<int> sizes;
+    for (const InstanceResult& inst : seen)
+      if (inst.object == obj && inst.mask_pixels >= o.min_pixels) sizes.push_back(inst.mask_pixels);
+    if (sizes.empty()) continue;  // no instance of it: instanceBoxes already took its pixels' extent
+    std::nth_element(sizes.begin(), sizes.begin() + long(sizes.size() / 2), sizes.end());
+    const double min_pixels = std::max(4.0 * o.min_pixels, 0.25 * sizes[sizes.size() / 2]);
+    // The map cells classed as the object whose centre pixel no instance of it holds.
+    cv::Mat1b left(h, w, uint8_t(0));
+    for (int j = 0; j < h; ++j)
+      for (int i = 0; i < w; ++i) {
+        int best = 0;
+        for (int c = 1; c <= C; ++c)
+          if (whole.at(c, j, i) > whole.at(best, j, i)) best = c;
+        if (best != obj + 1) continue;
+        const int u = int(std::lround(t.u(i * 4 + 1.5))), v = int(std::lround(t.v(j * 4 + 1.5)));
+        if (u < 0 || v < 0 || u >= width || v >= height) continue;
+        bool held = false;
+        for (const InstanceResult& inst : seen) held = held || (inst.object == obj && !inst.mask.empty() && inst.mask[size_t(v) * width + u]);
+        left(j, i) = !held;
+      }
+    cv::Mat1i labels, stats;
+    cv::Mat1d centroids;
+    const int n = cv::connectedComponentsWithStats(left, labels, stats, centroids, 8, CV_32S);
+    for (int l = 1; l < n; ++l) {
+      if (stats(l, cv::CC_STAT_AREA) * cell_pixels < min_pixels) continue;
+      const int i0 = stats(l, cv::CC_STAT_LEFT), j0 = stats(l, cv::CC_STAT_TOP);
+      const int i1 = i0 + stats(l, cv::CC_STAT_WIDTH) - 1, j1 = j0 + stats(l, cv::CC_STAT_HEIGHT) - 1;
+      const double x0 = t.u(i0 * 4 - 0.5), x1 = t.u(i1 * 4 + 3.5), y0 = t.v(j0 * 4 - 0.5), y1 = t.v(j1 * 4 + 3.5);
+      boxes.push_back({obj, (x0 + x1) / 2, (y0 + y1) / 2, x1 - x0, y1 - y0});
+    }
+  }
+  return boxes;
+}
+
 // The network's mask is read from stride-4 maps and blurs at the silhouette; a posed mesh that
 // lies on the depth image has the silhouette at the image's own resolution, and leaves out what
 // occludes it.
@@ -390,7 +430,7 @@ Prediction Estimator::predict(const Frame& frame, const PoseOptions& o, double* 
       if (view.scale > max_scale) view = {max_scale, (W - 1) / 2.0 - box.u * max_scale, (H - 1) / 2.0 - box.v * max_scale};
       return InstanceView{box, OutputMaps(network_->run(networkInput(bgr, model_, view)), model_, view)};
     };
-    for (const InstanceBox& box : instanceBoxes(p.whole, o)) {
+    auto viewOf = [&](const InstanceBox& box) {
       InstanceView view = crop(box);
       // The whole image's box of a small object is coarse (its size head reads a few stride-4
       // cells), so its crop shows it off the size training cropped at. The crop's own mask, at
@@ -405,7 +445,15 @@ Prediction Estimator::predict(const Frame& frame, const PoseOptions& o, double* 
         if (change < o.box_refinement_tolerance) break;
         view = crop(refined);
       }
-      p.views.push_back(std::move(view));
+      return view;
+    };
+    for (const InstanceBox& box : instanceBoxes(p.whole, o)) p.views.push_back(viewOf(box));
+    // What the whole image classes as an object but no crop's instance holds: an instance the
+    // centre head missed (two of one object side by side can peak once) gets a crop of its own.
+    if (o.leftover_instances) {
+      std::vector<InstanceResult> seen;
+      for (const InstanceView& view : p.views) seen.push_back(decodeView(view, frame.bgr.cols, frame.bgr.rows, o));
+      for (const InstanceBox& box : leftoverBoxes(p.whole, seen, frame.bgr.cols, frame.bgr.rows, o)) p.views.push_back(viewOf(box));
     }
   }
   if (ms) *ms = msSince(t0);

@@ -117,6 +117,10 @@ std::vector<InstanceBox> instanceBoxes(const OutputMaps& whole, const PoseOption
 // peak nearest the crop's centre; the mask is sampled at every image pixel the crop covers.
 // Empty (mask_pixels 0) when the crop shows none.
 InstanceResult decodeView(const InstanceView& view, int width, int height, const PoseOptions& options);
+// Boxes of what the whole image's maps class as an object but no instance of it in `seen` holds:
+// connected pieces of map cells of at least a quarter of its instances' median size (and 4x
+// min_pixels), for objects with at least one instance.
+std::vector<InstanceBox> leftoverBoxes(const OutputMaps& whole, const std::vector<InstanceResult>& seen, int width, int height, const PoseOptions& options);
 // The box of an instance's mask (as the training crops' COCO boxes: the visible pixels' extent).
 InstanceBox maskBox(const InstanceResult& instance, int width, int height);
 

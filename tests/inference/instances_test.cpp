@@ -75,6 +75,37 @@ TEST(Instances, AWeakerPeakInsideAStrongerOnesBoxIsMerged) {  // and one outside
   EXPECT_NEAR(inst[0].mask_pixels, (12 * 4 + 4) * (10 * 4 + 4), 60);
 }
 
+TEST(Instances, ForegroundNoInstanceHoldsGetsABoxOfItsOwn) {
+  // Two objects' foreground; a crop's instance holds the left one (its pixels), the centre head
+  // missed the right one (map cells 9..14 x 2..9 = image pixels 36..59 x 8..39). A stray cell and
+  // an object with no instance at all give no box.
+  const ModelFile model = tinyModel();
+  Maps m;
+  for (int j = 2; j <= 9; ++j)
+    for (int i = 1; i <= 14; ++i) m.at(1, j, i) = (i <= 5 || i >= 9) ? 5.f : -5.f;
+  m.at(1, 0, 15) = 5.f;
+  const OutputMaps maps(m.v, model, InputTransform{});
+  PoseOptions o;
+  o.min_pixels = 10;
+  InstanceResult left;
+  left.object = 0;
+  left.mask.assign(64 * 48, 0);
+  for (int v = 8; v < 40; ++v)
+    for (int u = 4; u < 24; ++u) left.mask[size_t(v) * 64 + u] = 1, ++left.mask_pixels;
+  const std::vector<InstanceBox> boxes = leftoverBoxes(maps, {left}, 64, 48, o);
+  ASSERT_EQ(boxes.size(), 1u);
+  EXPECT_NEAR(boxes[0].u, 47.5, 1e-9);
+  EXPECT_NEAR(boxes[0].v, 23.5, 1e-9);
+  EXPECT_NEAR(boxes[0].w, 24, 1e-9);
+  EXPECT_NEAR(boxes[0].h, 32, 1e-9);
+  // Held by the instance as well: nothing is left over.
+  InstanceResult both = left;
+  for (int v = 8; v < 40; ++v)
+    for (int u = 36; u < 60; ++u) both.mask[size_t(v) * 64 + u] = 1;
+  EXPECT_TRUE(leftoverBoxes(maps, {both}, 64, 48, o).empty());
+  EXPECT_TRUE(leftoverBoxes(maps, {}, 64, 48, o).empty());
+}
+
 TEST(Instances, SmallBlobsAreDroppedAndNoPeakMeansOneInstance) {
   const ModelFile model = tinyModel();
   Maps m;

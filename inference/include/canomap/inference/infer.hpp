@@ -43,6 +43,9 @@ struct PoseOptions {
   // its size's log-ratio and its centre's shift over the size). 0: one crop per instance.
   int box_refinements = 1;
   double box_refinement_tolerance = 0.1;
+  // Instance crops: what the whole image classes as an object but no crop's instance holds (an
+  // instance the centre head missed) gets a crop of its own.
+  bool leftover_instances = true;
   // Auto-exposure (trainer/input_view.hpp, as training applies it to its frames): a frame darker
   // than exposure_target (mean luminance in linear light) is brightened to it, by a gain of at
   // most max_exposure_gain, before the network sees it. 0: off.
