@@ -453,7 +453,10 @@ Prediction Estimator::predict(const Frame& frame, const PoseOptions& o, double* 
     if (o.leftover_instances) {
       std::vector<InstanceResult> seen;
       for (const InstanceView& view : p.views) seen.push_back(decodeView(view, frame.bgr.cols, frame.bgr.rows, o));
-      for (const InstanceBox& box : leftoverBoxes(p.whole, seen, frame.bgr.cols, frame.bgr.rows, o)) p.views.push_back(viewOf(box));
+      for (const InstanceBox& box : leftoverBoxes(p.whole, seen, frame.bgr.cols, frame.bgr.rows, o)) {
+        p.views.push_back(viewOf(box));
+        p.views.back().leftover = true;
+      }
     }
   }
   if (ms) *ms = msSince(t0);
@@ -473,8 +476,9 @@ FrameResult Estimator::solve(const Frame& frame, const Prediction& prediction, c
   if (prediction.views.empty()) {
     result.instances = decodeInstances(prediction.whole, width, height, o);
   } else {
-    // One instance per view; a view whose instance another view already holds (two peaks on one
-    // object, mask IoU > 0.5 with a larger instance) is dropped.
+    // One instance per view; a view whose instance another view already holds is dropped: two
+    // peaks on one object (mask IoU > 0.5 with a larger instance), or a leftover crop of a piece
+    // of one (more than half of its mask inside a larger instance's).
     std::vector<InstanceResult> found;
     for (size_t k = 0; k < prediction.views.size(); ++k) {
       InstanceResult inst = decodeView(prediction.views[k], width, height, o);
@@ -489,7 +493,8 @@ FrameResult Estimator::solve(const Frame& frame, const Prediction& prediction, c
         if (kept.object != inst.object) continue;
         int64_t both = 0;
         for (size_t i = 0; i < inst.mask.size(); ++i) both += inst.mask[i] & kept.mask[i];
-        duplicate = duplicate || both > 0.5 * double(inst.mask_pixels + kept.mask_pixels - both);
+        const bool leftover = prediction.views[size_t(inst.view)].leftover;
+        duplicate = duplicate || both > 0.5 * double(inst.mask_pixels + kept.mask_pixels - both) || (leftover && both > 0.5 * double(inst.mask_pixels));
       }
       if (!duplicate) result.instances.push_back(std::move(inst));
     }

@@ -104,6 +104,7 @@ struct InstanceBox {
 struct InstanceView {
   InstanceBox box;  // what it was cropped around
   OutputMaps maps;  // the network's maps of the crop
+  bool leftover = false;  // cropped around foreground no other view's instance held (leftoverBoxes)
 };
 struct Prediction {
   OutputMaps whole;

@@ -65,8 +65,9 @@ for f in sorted(glob.glob("inf/*.json")):
             assert np.allclose(np.array(p["T_cam_part"])[:3, :3], R), "a part's orientation is not the object's"
         if inst["object"]["found"]:
             found += 1
-            r = [r for r in rows if r["im_id"] == j["im_id"] and r["scene_id"] == j["scene_id"]][0]
-            assert np.allclose(r["R"], R, atol=1e-8) and np.allclose(r["t"].ravel(), 1000 * T[:3, 3], atol=1e-4), "results.csv differs from the JSON"
+            same = [r for r in rows if r["im_id"] == j["im_id"] and r["scene_id"] == j["scene_id"]
+                    and np.allclose(r["R"], R, atol=1e-8) and np.allclose(r["t"].ravel(), 1000 * T[:3, 3], atol=1e-4)]
+            assert len(same) == 1, "results.csv differs from the JSON"
     assert set(j["timings_ms"]) >= {"network", "matching", "pose", "total"}
 assert len(rows) == found and found >= 1, (len(rows), found)
 print(f"results.csv: {len(rows)} estimates read by bop_toolkit's inout.load_bop_results, equal to the JSON poses")
