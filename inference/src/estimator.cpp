@@ -274,46 +274,52 @@ void redrawMaskFromPose(InstanceResult& inst, const Frame& frame, const ModelObj
   if (window.behind) return;
   // The window also covers the network's mask (pieces beyond the posed mesh are looked at).
   int u0 = window.rect.x, v0 = window.rect.y, u1 = window.rect.x + window.rect.width - 1, v1 = window.rect.y + window.rect.height - 1;
-  for (int v = 0; v < H; ++v)
-    for (int u = 0; u < W; ++u)
-      if (inst.mask[size_t(v) * W + u]) u0 = std::min(u0, u), u1 = std::max(u1, u), v0 = std::min(v0, v), v1 = std::max(v1, v);
+  const InstanceBox box = maskBox(inst, W, H);
+  if (box.w > 0) {
+    u0 = std::min(u0, int(std::lround(box.u - (box.w - 1) / 2))), u1 = std::max(u1, int(std::lround(box.u + (box.w - 1) / 2)));
+    v0 = std::min(v0, int(std::lround(box.v - (box.h - 1) / 2))), v1 = std::max(v1, int(std::lround(box.v + (box.h - 1) / 2)));
+  }
   u0 = std::max(0, u0), v0 = std::max(0, v0), u1 = std::min(W - 1, u1), v1 = std::min(H - 1, v1);
   if (u1 < u0 || v1 < v0) return;
   const PixelHits hits = mesh->cast(K, T_world_cam, PixelRect{u0, v0, u1 - u0 + 1, v1 - v0 + 1});
   // The depth tolerance: a fraction of the diameter, or three times ICP's residual where the depth is noisier.
   const double tolerance = std::max(o.mask_depth_tolerance * object.diameter_m, 3 * std::max(0.0, inst.icp_rms_m));
+  // The opening below reaches `radius` pixels: the work area is the window grown by one more
+  // (clipped to the image), so that it opens exactly as it would on the whole image.
+  const int radius = std::max(2, int(std::lround(0.03 * std::sqrt(double(inst.mask_pixels)))));
+  const int x0 = std::max(0, u0 - radius - 1), y0 = std::max(0, v0 - radius - 1);
+  const int x1 = std::min(W - 1, u1 + radius + 1), y1 = std::min(H - 1, v1 + radius + 1);
   // `drawn`: the posed mesh where the depth image agrees with it. `other`: the network's pixels
   // that the posed mesh does not explain (beyond its silhouette, or where the depth image shows a
-  // surface in front of or behind it).
-  cv::Mat drawn(H, W, CV_8U, cv::Scalar(0)), other(H, W, CV_8U, cv::Scalar(0));
+  // surface in front of or behind it). Both in work-area coordinates.
+  cv::Mat drawn(y1 - y0 + 1, x1 - x0 + 1, CV_8U, cv::Scalar(0)), other(y1 - y0 + 1, x1 - x0 + 1, CV_8U, cv::Scalar(0));
   for (int v = v0; v <= v1; ++v)
     for (int u = u0; u <= u1; ++u) {
       const float zr = hits.depth[hits.index(u, v)], zo = frame.depth_m.at(u, v);
       const bool network = inst.mask[size_t(v) * W + u];
       // Where depth is missing (a sensor drops it at depth edges and on dark surfaces), the posed mesh decides.
       const bool on = zr > 0 && (!(zo > 0 && std::isfinite(zo)) || std::abs(double(zo) - zr) < tolerance);
-      drawn.at<uint8_t>(v, u) = on;
-      other.at<uint8_t>(v, u) = network && !on;
+      drawn.at<uint8_t>(v - y0, u - x0) = on;
+      other.at<uint8_t>(v - y0, u - x0) = network && !on;
     }
   // The network's blur at the silhouette is a band a few pixels wide, which an opening removes; a
   // part the pose does not follow (bent, where no field was kept) is wider, and stays.
-  const int radius = std::max(2, int(std::lround(0.03 * std::sqrt(double(inst.mask_pixels)))));
   cv::morphologyEx(other, other, cv::MORPH_OPEN, cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(2 * radius + 1, 2 * radius + 1)));
   // The pose is trusted where the mesh it draws overlaps the network's mask by IoU >= mask_min_agreement.
+  // Outside the window both are empty, as is the network's mask.
   int64_t both = 0, on = 0, pixels = 0;
-  for (int v = 0; v < H; ++v)
-    for (int u = 0; u < W; ++u) {
-      const bool d = drawn.at<uint8_t>(v, u);
+  for (int v = v0; v <= v1; ++v)
+    for (int u = u0; u <= u1; ++u) {
+      const bool d = drawn.at<uint8_t>(v - y0, u - x0);
       on += d;
       both += d && inst.mask[size_t(v) * W + u];
-      pixels += d || other.at<uint8_t>(v, u);
+      pixels += d || other.at<uint8_t>(v - y0, u - x0);
     }
   const double agreement = double(both) / double(on + inst.mask_pixels - both);
   if (pixels < o.min_pixels || agreement < o.mask_min_agreement) return;
-  cv::bitwise_or(drawn, other, drawn);
   inst.network_mask = inst.mask;
-  for (int v = 0; v < H; ++v)
-    for (int u = 0; u < W; ++u) inst.mask[size_t(v) * W + u] = drawn.at<uint8_t>(v, u);
+  for (int v = v0; v <= v1; ++v)
+    for (int u = u0; u <= u1; ++u) inst.mask[size_t(v) * W + u] = drawn.at<uint8_t>(v - y0, u - x0) || other.at<uint8_t>(v - y0, u - x0);
   inst.mask_pixels = int(pixels);
 }
 
@@ -488,12 +494,12 @@ FrameResult Estimator::solve(const Frame& frame, const Prediction& prediction, c
     }
     std::sort(found.begin(), found.end(), [](const InstanceResult& a, const InstanceResult& b) { return a.mask_pixels > b.mask_pixels; });
     for (InstanceResult& inst : found) {
+      const bool leftover = prediction.views[size_t(inst.view)].leftover;
       bool duplicate = false;
       for (const InstanceResult& kept : result.instances) {
         if (kept.object != inst.object) continue;
         int64_t both = 0;
         for (size_t i = 0; i < inst.mask.size(); ++i) both += inst.mask[i] & kept.mask[i];
-        const bool leftover = prediction.views[size_t(inst.view)].leftover;
         duplicate = duplicate || both > 0.5 * double(inst.mask_pixels + kept.mask_pixels - both) || (leftover && both > 0.5 * double(inst.mask_pixels));
       }
       if (!duplicate) result.instances.push_back(std::move(inst));

@@ -124,6 +124,13 @@ std::vector<TargetScore::GraspTrial> graspTrials(const EvalOptions& o, const Gri
   return trials;
 }
 
+// Two image-sized masks' IoU (0 when both are empty).
+double maskIou(const std::vector<uint8_t>& a, const std::vector<uint8_t>& b) {
+  int64_t inter = 0, uni = 0;
+  for (size_t i = 0; i < a.size(); ++i) inter += a[i] & b[i], uni += a[i] | b[i];
+  return uni > 0 ? double(inter) / double(uni) : 0;
+}
+
 double median(std::vector<double> v) {
   if (v.empty()) return NAN;
   std::nth_element(v.begin(), v.begin() + long(v.size() / 2), v.end());
@@ -307,9 +314,8 @@ EvalReport runEval(const EvalOptions& o) {
       for (size_t g = 0; g < targets.size(); ++g)
         for (size_t p = 0; p < pred.size(); ++p) {
           if (pred[p].object != targets[g].model_obj) continue;
-          int64_t inter = 0, uni = 0;
-          for (size_t i = 0; i < targets[g].mask.size(); ++i) inter += targets[g].mask[i] & pred[p].mask[i], uni += targets[g].mask[i] | pred[p].mask[i];
-          if (inter > 0) pairs.emplace_back(double(inter) / double(uni), g, p);
+          const double iou = maskIou(targets[g].mask, pred[p].mask);
+          if (iou > 0) pairs.emplace_back(iou, g, p);
         }
       std::sort(pairs.rbegin(), pairs.rend());
       std::vector<int> match(targets.size(), -1);
@@ -332,10 +338,7 @@ EvalReport runEval(const EvalOptions& o) {
         // Correspondences: the predicted vertex of each sampled pixel that shows this target.
         if (match[g] >= 0) {
           const InstanceResult& inst = pred[size_t(match[g])];
-          const std::vector<uint8_t>& own = inst.network_mask.empty() ? inst.mask : inst.network_mask;
-          int64_t inter = 0, uni = 0;
-          for (size_t i = 0; i < t.mask.size(); ++i) inter += t.mask[i] & own[i], uni += t.mask[i] | own[i];
-          s.network_iou = uni > 0 ? double(inter) / double(uni) : 0;
+          s.network_iou = maskIou(t.mask, inst.network_mask.empty() ? inst.mask : inst.network_mask);
           std::vector<double> errs;
           double gps = 0;
           const double kappa = 0.15 * mo.diameter_m;
