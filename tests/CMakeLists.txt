@@ -71,7 +71,7 @@ set_tests_properties(cli.generate PROPERTIES LABELS "cli;blender" TIMEOUT 900)
 # Corrupted datasets and COCO files (also under the sanitizers): a tiny generated dataset.
 add_test(NAME cli.corrupt_inputs COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/corrupt_inputs.sh $<TARGET_FILE:canomap> ${SYSTEM_PYTHON} ${CMAKE_BINARY_DIR}/test-scratch/corrupt_inputs)
 set_tests_properties(cli.corrupt_inputs PROPERTIES LABELS "cli;blender;sanitize" TIMEOUT 600)
-canomap_unit_test(generator_unit_tests generator/sensor_depth_test.cpp generator/sensor_rgb_test.cpp generator/placement_test.cpp)
+canomap_unit_test(generator_unit_tests generator/sensor_depth_test.cpp generator/sensor_rgb_test.cpp generator/placement_test.cpp generator/randomizer_test.cpp)
 target_link_libraries(generator_unit_tests PRIVATE canomap_generator)
 target_include_directories(generator_unit_tests PRIVATE ${PROJECT_SOURCE_DIR}/generator/src)
 canomap_unit_test(trainer_unit_tests trainer/trainer_test.cpp trainer/onnx_test.cpp trainer/exposure_test.cpp)

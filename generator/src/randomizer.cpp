@@ -25,6 +25,8 @@ class Rng {
   double uniform() { return double(engine_() >> 11) * 0x1.0p-53; }
   double uniform(double a, double b) { return a + (b - a) * uniform(); }
   double uniform(const Interval& r) { return uniform(r.first, r.second); }
+  double logUniform(const Interval& r) { return r.first * std::pow(r.second / r.first, uniform()); }  // r.first > 0
+  double draw(const Interval& r, bool log_uniform) { return log_uniform ? logUniform(r) : uniform(r); }
   int integer(int lo, int hi) { return lo + int(uniform() * (hi - lo + 1) * (1 - 1e-12)); }  // inclusive
   int integer(const Interval& r) { return integer(int(std::lround(r.first)), int(std::lround(r.second))); }
   uint64_t bits() { return engine_(); }
@@ -139,7 +141,7 @@ FrameSpec Randomizer::drawOnce(int64_t frame, uint64_t seed) const {
   s.table_size = {scene_.table_width, scene_.table_depth};
   s.table_material = randomMaterial(rng, scene_.table_patterns, 0.15);
   s.environment_map = rng.pick(scene_.environment_maps).string();
-  s.environment_strength = rng.uniform(scene_.environment_strength);
+  s.environment_strength = rng.draw(scene_.environment_strength, scene_.environment_strength_log);
   s.environment_rotation = rng.uniform(0, 2 * M_PI);
 
   struct Placed {
@@ -264,7 +266,7 @@ FrameSpec Randomizer::drawOnce(int64_t frame, uint64_t seed) const {
     LightSpec l;
     const double lel = rng.uniform(scene_.light_elevation), laz = rng.uniform(0, 2 * M_PI), ld = rng.uniform(scene_.light_distance);
     l.position = ld * Eigen::Vector3d(std::cos(lel) * std::cos(laz), std::cos(lel) * std::sin(laz), std::sin(lel));
-    l.power_w = rng.uniform(scene_.light_power_w);
+    l.power_w = rng.draw(scene_.light_power_w, scene_.light_power_log);
     l.radius_m = rng.uniform(scene_.light_radius);
     const double warmth = rng.uniform(-1, 1);  // warm to cool white
     l.color = Eigen::Vector3d(1.0 - 0.15 * std::max(0.0, -warmth), 1.0 - 0.08 * std::abs(warmth), 1.0 - 0.3 * std::max(0.0, warmth));

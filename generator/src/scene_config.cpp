@@ -147,12 +147,17 @@ SceneConfig loadSceneConfig(const std::string& name_or_path, const fs::path& sce
     }
     if (s.environment_maps.empty()) w.fail("maps", "no environment map found");
     s.environment_strength = w.range("strength", s.environment_strength, 0, 100);
+    s.environment_strength_log = w.string("strength_distribution", "uniform", {"uniform", "log-uniform"}) == "log-uniform";
+    if (s.environment_strength_log && s.environment_strength.first <= 0)
+      w.fail("strength", "a log-uniform strength needs a lower bound above 0");
     w.finish();
   }
   {
     JsonFields l = f.object("lights");
     s.light_count = l.range("count", s.light_count, 0, 16);
     s.light_power_w = l.range("power_w", s.light_power_w, 0, 1e6);
+    s.light_power_log = l.string("power_distribution", "uniform", {"uniform", "log-uniform"}) == "log-uniform";
+    if (s.light_power_log && s.light_power_w.first <= 0) l.fail("power_w", "a log-uniform power needs a lower bound above 0");
     s.light_distance = l.range("distance_m", s.light_distance, 0.05, 100);
     s.light_elevation = degrees(l, "elevation_deg", s.light_elevation, 0, 90);
     s.light_radius = l.range("radius_m", s.light_radius, 0, 10);

@@ -61,9 +61,13 @@ struct SceneConfig {
   // World light: one of these HDR maps (default: the CC0 maps blender-data installs), rotated.
   std::vector<std::filesystem::path> environment_maps;
   Interval environment_strength{0.3, 1.2};
+  // Brightness is a scale: a log-uniform draw gives a dim room as many frames as a bright studio
+  // (a uniform draw over 0.02-1.2 puts 88% of the frames above 0.15). Off: uniform, as older scenes.
+  bool environment_strength_log = false;
 
   Interval light_count{1, 3};
   Interval light_power_w{30, 250};
+  bool light_power_log = false;  // log-uniform power, as environment_strength_log
   Interval light_distance{0.8, 2.0};
   Interval light_elevation{0.6, 1.45};
   Interval light_radius{0.02, 0.3};
