@@ -11,6 +11,7 @@
 #include "canomap/core/files.hpp"
 #include "canomap/core/json_fields.hpp"
 #include "canomap/core/report_text.hpp"
+#include "canomap/core/threads.hpp"
 #include "wxh.hpp"
 #include "canomap/generator/generate.hpp"
 #include "canomap/inference/infer.hpp"
@@ -150,6 +151,9 @@ void addFitCommand(CLI::App& app, FitArgs& a) {
 }
 
 int runFitCommand(FitArgs& a) {
+  // Before prepare's and generate's threads exist: they would keep arenas of their own, and the
+  // training stage's second model replica could then be handed one of them (see threads.hpp).
+  keepLargeAllocations();
   const std::pair<int, int> resolution = parseResolution(a.resolution, "--resolution"), input = parseResolution(a.input, "--input");
   FitState st(a);
   st.save();
