@@ -138,16 +138,18 @@ kinds = [g["canomap_deformation"] for im in scene_gt.values() for g in im]
 assert set(kinds) <= {"none", "bend", "smooth"}, kinds
 deformed_csv = sum(int(r["deformed"]) for r in csv.DictReader(open("report/frames.csv")) if r["method"].startswith("default"))
 assert deformed_csv == sum(k != "none" for k in kinds), (deformed_csv, kinds)
-ours = {(int(r["im_id"]), int(r["gt_id"])): r for r in csv.DictReader(open("report/frames.csv")) if r["method"].startswith("default")}
+# A frame may show several ducks (the default recipe draws 1-2): each target eval scored must
+# equal the toolkit's errors for one of the image's estimates against that target.
+ours = [r for r in csv.DictReader(open("report/frames.csv")) if r["method"].startswith("default") and r["adds_m"] not in ("", "nan", "inf")]
 checked = 0
-for r in rows:
-    g = gt[str(r["im_id"])][0]
+for o in ours:
+    g = gt[o["im_id"]][int(o["gt_id"])]
     Rg, tg = np.array(g["cam_R_m2c"]).reshape(3, 3), np.array(g["cam_t_m2c"]).reshape(3, 1)
-    adi = pose_error.adi(r["R"], r["t"], Rg, tg, pts)
-    mssd = pose_error.mssd(r["R"], r["t"], Rg, tg, pts, [{"R": np.eye(3), "t": np.zeros((3, 1))}])
-    o = ours[(r["im_id"], 0)]
-    assert abs(1000 * float(o["adds_m"]) - adi) < 1e-3 * max(1, adi), (o["adds_m"], adi)
-    assert abs(1000 * float(o["mssd_m"]) - mssd) < 1e-3 * max(1, mssd), (o["mssd_m"], mssd)
+    errors = [(pose_error.adi(r["R"], r["t"], Rg, tg, pts), pose_error.mssd(r["R"], r["t"], Rg, tg, pts, [{"R": np.eye(3), "t": np.zeros((3, 1))}]))
+              for r in rows if r["im_id"] == int(o["im_id"])]
+    same = [(adi, mssd) for adi, mssd in errors
+            if abs(1000 * float(o["adds_m"]) - adi) < 1e-3 * max(1, adi) and abs(1000 * float(o["mssd_m"]) - mssd) < 1e-3 * max(1, mssd)]
+    assert same, (o["im_id"], o["gt_id"], o["adds_m"], o["mssd_m"], errors)
     checked += 1
 assert checked >= 1
 print(f"eval: ADD-S and MSSD of {checked} targets equal bop_toolkit's adi and mssd on infer's poses")
