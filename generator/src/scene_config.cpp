@@ -40,6 +40,13 @@ Interval degrees(JsonFields& f, const std::string& key, Interval fallback_rad, d
 
 fs::path resolve(const fs::path& p, const fs::path& base) { return p.is_absolute() ? p : base / p; }
 
+// Whether `range_key`'s range is drawn log-uniformly (`key`: "uniform" or "log-uniform").
+bool logUniform(JsonFields& f, const std::string& key, const std::string& range_key, const Interval& range) {
+  const bool log = f.string(key, "uniform", {"uniform", "log-uniform"}) == "log-uniform";
+  if (log && range.first <= 0) f.fail(range_key, "a log-uniform draw needs a lower bound above 0");
+  return log;
+}
+
 }  // namespace
 
 CameraIntrinsics namedCamera(const std::string& name) {
@@ -147,17 +154,14 @@ SceneConfig loadSceneConfig(const std::string& name_or_path, const fs::path& sce
     }
     if (s.environment_maps.empty()) w.fail("maps", "no environment map found");
     s.environment_strength = w.range("strength", s.environment_strength, 0, 100);
-    s.environment_strength_log = w.string("strength_distribution", "uniform", {"uniform", "log-uniform"}) == "log-uniform";
-    if (s.environment_strength_log && s.environment_strength.first <= 0)
-      w.fail("strength", "a log-uniform strength needs a lower bound above 0");
+    s.environment_strength_log = logUniform(w, "strength_distribution", "strength", s.environment_strength);
     w.finish();
   }
   {
     JsonFields l = f.object("lights");
     s.light_count = l.range("count", s.light_count, 0, 16);
     s.light_power_w = l.range("power_w", s.light_power_w, 0, 1e6);
-    s.light_power_log = l.string("power_distribution", "uniform", {"uniform", "log-uniform"}) == "log-uniform";
-    if (s.light_power_log && s.light_power_w.first <= 0) l.fail("power_w", "a log-uniform power needs a lower bound above 0");
+    s.light_power_log = logUniform(l, "power_distribution", "power_w", s.light_power_w);
     s.light_distance = l.range("distance_m", s.light_distance, 0.05, 100);
     s.light_elevation = degrees(l, "elevation_deg", s.light_elevation, 0, 90);
     s.light_radius = l.range("radius_m", s.light_radius, 0, 10);

@@ -119,6 +119,23 @@ bool wellSpread(const Points& model, double min_extent_m) {
   return std::sqrt(std::max(0.0, ev[1])) > min_extent_m;
 }
 
+// The class (0 background, 1 + object) the whole image's segmentation gives map cell (i, j).
+int cellClass(const OutputMaps& whole, int j, int i) {
+  int best = 0;
+  for (int c = 1; c <= whole.objects(); ++c)
+    if (whole.at(c, j, i) > whole.at(best, j, i)) best = c;
+  return best;
+}
+
+// Image pixels per map cell (stride 4 of the input).
+double cellPixels(const InputTransform& t) { return 16 / (t.scale * t.scale); }
+
+// The image box of map cells i0..i1 x j0..j1 (each cell covers input pixels 4i - 0.5 .. 4i + 3.5).
+InstanceBox cellBox(const InputTransform& t, int obj, int i0, int j0, int i1, int j1) {
+  const double x0 = t.u(i0 * 4 - 0.5), x1 = t.u(i1 * 4 + 3.5), y0 = t.v(j0 * 4 - 0.5), y1 = t.v(j1 * 4 + 3.5);
+  return {obj, (x0 + x1) / 2, (y0 + y1) / 2, x1 - x0, y1 - y0};
+}
+
 }  // namespace
 
 std::vector<std::vector<Part>> readParts(const fs::path& file, const ModelFile& model) {
@@ -196,16 +213,11 @@ std::vector<InstanceBox> instanceBoxes(const OutputMaps& whole, const PoseOption
     int i0 = whole.width(), i1 = -1, j0 = whole.height(), j1 = -1, cells = 0;
     for (int j = 0; j < whole.height(); ++j)
       for (int i = 0; i < whole.width(); ++i) {
-        int best = 0;
-        for (int c = 1; c <= C; ++c)
-          if (whole.at(c, j, i) > whole.at(best, j, i)) best = c;
-        if (best != obj + 1) continue;
+        if (cellClass(whole, j, i) != obj + 1) continue;
         ++cells, i0 = std::min(i0, i), i1 = std::max(i1, i), j0 = std::min(j0, j), j1 = std::max(j1, j);
       }
-    const double cell_pixels = 16 / (t.scale * t.scale);  // image pixels per map cell
-    if (cells * cell_pixels < o.min_pixels) continue;
-    const double x0 = t.u(i0 * 4 - 0.5), x1 = t.u(i1 * 4 + 3.5), y0 = t.v(j0 * 4 - 0.5), y1 = t.v(j1 * 4 + 3.5);
-    boxes.push_back({obj, (x0 + x1) / 2, (y0 + y1) / 2, x1 - x0, y1 - y0});
+    if (cells * cellPixels(t) < o.min_pixels) continue;
+    boxes.push_back(cellBox(t, obj, i0, j0, i1, j1));
   }
   return boxes;
 }
@@ -214,7 +226,6 @@ std::vector<InstanceBox> leftoverBoxes(const OutputMaps& whole, const std::vecto
   std::vector<InstanceBox> boxes;
   const InputTransform& t = whole.transform();
   const int C = whole.objects(), w = whole.width(), h = whole.height();
-  const double cell_pixels = 16 / (t.scale * t.scale);  // image pixels per map cell
   for (int obj = 0; obj < C; ++obj) {
     std::vector<int> sizes;
     for (const InstanceResult& inst : seen)
@@ -226,10 +237,7 @@ std::vector<InstanceBox> leftoverBoxes(const OutputMaps& whole, const std::vecto
     cv::Mat1b left(h, w, uint8_t(0));
     for (int j = 0; j < h; ++j)
       for (int i = 0; i < w; ++i) {
-        int best = 0;
-        for (int c = 1; c <= C; ++c)
-          if (whole.at(c, j, i) > whole.at(best, j, i)) best = c;
-        if (best != obj + 1) continue;
+        if (cellClass(whole, j, i) != obj + 1) continue;
         const int u = int(std::lround(t.u(i * 4 + 1.5))), v = int(std::lround(t.v(j * 4 + 1.5)));
         if (u < 0 || v < 0 || u >= width || v >= height) continue;
         bool held = false;
@@ -240,11 +248,9 @@ std::vector<InstanceBox> leftoverBoxes(const OutputMaps& whole, const std::vecto
     cv::Mat1d centroids;
     const int n = cv::connectedComponentsWithStats(left, labels, stats, centroids, 8, CV_32S);
     for (int l = 1; l < n; ++l) {
-      if (stats(l, cv::CC_STAT_AREA) * cell_pixels < min_pixels) continue;
+      if (stats(l, cv::CC_STAT_AREA) * cellPixels(t) < min_pixels) continue;
       const int i0 = stats(l, cv::CC_STAT_LEFT), j0 = stats(l, cv::CC_STAT_TOP);
-      const int i1 = i0 + stats(l, cv::CC_STAT_WIDTH) - 1, j1 = j0 + stats(l, cv::CC_STAT_HEIGHT) - 1;
-      const double x0 = t.u(i0 * 4 - 0.5), x1 = t.u(i1 * 4 + 3.5), y0 = t.v(j0 * 4 - 0.5), y1 = t.v(j1 * 4 + 3.5);
-      boxes.push_back({obj, (x0 + x1) / 2, (y0 + y1) / 2, x1 - x0, y1 - y0});
+      boxes.push_back(cellBox(t, obj, i0, j0, i0 + stats(l, cv::CC_STAT_WIDTH) - 1, j0 + stats(l, cv::CC_STAT_HEIGHT) - 1));
     }
   }
   return boxes;
