@@ -1,6 +1,7 @@
 #include "randomizer.hpp"
 
 #include <cmath>
+#include <numeric>
 #include <random>
 
 #include "canomap/annotator/raycast.hpp"
@@ -29,6 +30,14 @@ class Rng {
   double draw(const Interval& r, bool log_uniform) { return log_uniform ? logUniform(r) : uniform(r); }
   int integer(int lo, int hi) { return lo + int(uniform() * (hi - lo + 1) * (1 - 1e-12)); }  // inclusive
   int integer(const Interval& r) { return integer(int(std::lround(r.first)), int(std::lround(r.second))); }
+  // An integer in r drawn with relative `weights` (one per value, r.first first); uniform if empty.
+  int weighted(const Interval& r, const std::vector<double>& weights) {
+    if (weights.empty()) return integer(r);
+    double u = uniform() * std::accumulate(weights.begin(), weights.end(), 0.0);
+    for (size_t i = 0; i + 1 < weights.size(); ++i)
+      if ((u -= weights[i]) < 0) return int(std::lround(r.first)) + int(i);
+    return int(std::lround(r.second));
+  }
   uint64_t bits() { return engine_(); }
   Eigen::Vector3d unitVector() {
     const double z = uniform(-1, 1), a = uniform(0, 2 * M_PI), r = std::sqrt(1 - z * z);
@@ -176,7 +185,7 @@ FrameSpec Randomizer::drawOnce(int64_t frame, uint64_t seed) const {
   // Targets.
   Eigen::Vector3d look_at = Eigen::Vector3d::Zero();
   for (const PlaceableModel& model : *targets_) {
-    const int count = rng.integer(scene_.target_instances);
+    const int count = rng.weighted(scene_.target_instances, scene_.target_instance_weights);
     for (int k = 0; k < count; ++k) {
       InstanceSpec inst;
       inst.target = true;

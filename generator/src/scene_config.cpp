@@ -170,6 +170,16 @@ SceneConfig loadSceneConfig(const std::string& name_or_path, const fs::path& sce
   {
     JsonFields o = f.object("targets");
     s.target_instances = o.range("instances", s.target_instances, 1, 16);
+    if (o.has("instance_weights")) {
+      const size_t counts = size_t(std::lround(s.target_instances.second) - std::lround(s.target_instances.first) + 1);
+      s.target_instance_weights = o.numbers("instance_weights", counts);
+      double total = 0;
+      for (double w : s.target_instance_weights) {
+        if (w < 0) o.fail("instance_weights", "a weight is negative");
+        total += w;
+      }
+      if (total <= 0) o.fail("instance_weights", "the weights sum to 0");
+    }
     s.min_visible_fraction = o.number("min_visible_fraction", s.min_visible_fraction, 0, 1);
     s.placement_radius = o.number("placement_radius_m", s.placement_radius, 0, 100);
     o.finish();

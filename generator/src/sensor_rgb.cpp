@@ -7,6 +7,8 @@
 
 #include <opencv2/imgproc.hpp>
 
+#include "canomap/core/sensor_noise.hpp"
+
 namespace canomap::generator {
 
 RgbImage sensorRgb(const RgbImage& rendered, uint64_t seed, const SensorRgbModel& m) {
@@ -44,7 +46,7 @@ RgbImage sensorRgb(const RgbImage& rendered, uint64_t seed, const SensorRgbModel
       uint8_t* o = out.at(x, y);
       for (int k = 0; k < 3; ++k) {
         const double s = std::max(0.0, double(p[k]));
-        const double v = std::clamp(s + std::sqrt(shot * s + read * read) * gaussian(), 0.0, 1.0);
+        const double v = std::clamp(s + sensorNoiseSigma(s, shot, read) * gaussian(), 0.0, 1.0);
         o[k] = uint8_t(std::lround(std::clamp(linearToSrgb(v), 0.0, 1.0) * 255.0));
       }
     }

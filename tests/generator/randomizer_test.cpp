@@ -15,15 +15,17 @@ namespace {
 
 namespace fs = std::filesystem;
 
-fs::path writeScene(const std::string& name, const std::string& world, const std::string& lights) {
+fs::path writeScene(const std::string& name, const std::string& world, const std::string& lights,
+                    const std::string& targets = R"({"min_visible_fraction": 0})") {
   const fs::path file = fs::temp_directory_path() / ("canomap_randomizer_" + name + ".json");
   std::ofstream(file) << R"({"name": ")" << name << R"(", "world": )" << world << R"(, "lights": )" << lights
-                      << R"(, "targets": {"min_visible_fraction": 0}, "clutter": {"count": [0, 0]}})";
+                      << R"(, "targets": )" << targets << R"(, "clutter": {"count": [0, 0]}})";
   return file;
 }
 
 struct Draws {
   std::vector<double> strength, power;
+  std::vector<int> targets;  // target instances per frame
 };
 
 Draws drawLighting(const SceneConfig& scene, int frames) {
@@ -37,6 +39,7 @@ Draws drawLighting(const SceneConfig& scene, int frames) {
     const FrameSpec s = randomizer.draw(f);
     d.strength.push_back(s.environment_strength);
     for (const LightSpec& l : s.lights) d.power.push_back(l.power_w);
+    d.targets.push_back(int(std::count_if(s.instances.begin(), s.instances.end(), [](const InstanceSpec& i) { return i.target; })));
   }
   return d;
 }
@@ -85,6 +88,30 @@ TEST(Randomizer, LogUniformNeedsAPositiveLowerBoundAndAKnownName) {
     FAIL() << "a log-uniform power from 0 was accepted";
   } catch (const InputError& e) {
     EXPECT_NE(std::string(e.what()).find("lights.power_w"), std::string::npos) << e.what();
+  }
+}
+
+TEST(Randomizer, InstanceWeightsSetTheShareOfEachTargetCount) {
+  const std::string world = R"({"strength": [0.5, 1]})", lights = R"({"count": [0, 0]})";
+  const SceneConfig weighted = loadSceneConfig(
+      writeScene("weights", world, lights, R"({"instances": [1, 3], "instance_weights": [7, 0, 3], "min_visible_fraction": 0})").string(), {});
+  const Draws d = drawLighting(weighted, 1000);
+  const auto share = [&](int n) { return double(std::count(d.targets.begin(), d.targets.end(), n)) / double(d.targets.size()); };
+  EXPECT_NEAR(share(1), 0.7, 0.05);
+  EXPECT_EQ(share(2), 0.0);
+  EXPECT_NEAR(share(3), 0.3, 0.05);
+
+  // Without weights every count is equally likely (older scenes draw the same frames).
+  const Draws u = drawLighting(loadSceneConfig(writeScene("noweights", world, lights, R"({"instances": [1, 2], "min_visible_fraction": 0})").string(), {}), 1000);
+  EXPECT_NEAR(double(std::count(u.targets.begin(), u.targets.end(), 2)) / 1000.0, 0.5, 0.05);
+
+  for (const char* bad : {R"([7, 3])", R"([1, -1, 1])", R"([0, 0, 0])"}) {
+    try {
+      loadSceneConfig(writeScene("badweights", world, lights, R"({"instances": [1, 3], "instance_weights": )" + std::string(bad) + "}").string(), {});
+      FAIL() << "instance_weights " << bad << " was accepted";
+    } catch (const InputError& e) {
+      EXPECT_NE(std::string(e.what()).find("targets.instance_weights"), std::string::npos) << e.what();
+    }
   }
 }
 

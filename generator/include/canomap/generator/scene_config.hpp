@@ -9,6 +9,7 @@
 
 #include "canomap/core/camera.hpp"
 #include "canomap/core/frame_spec.hpp"
+#include "canomap/core/sensor_noise.hpp"
 
 namespace canomap {
 
@@ -17,8 +18,8 @@ using Interval = std::pair<double, double>;  // [min, max], drawn uniformly
 // The colour camera's imperfections, drawn per frame (generator/src/sensor_rgb.cpp applies them).
 struct SensorRgbModel {
   bool enabled = true;
-  Interval shot_noise{0.0002, 0.002};  // variance per unit of linear signal
-  Interval read_noise{0.001, 0.006};   // sigma of the signal-independent noise, linear units
+  Interval shot_noise = kSensorShotNoise;  // variance per unit of linear signal (core/sensor_noise.hpp)
+  Interval read_noise = kSensorReadNoise;  // sigma of the signal-independent noise, linear units
   Interval blur_px{0.0, 0.8};          // sigma of a Gaussian blur in pixels (below 0.3: none)
   double white_balance = 0.05;         // sigma of the log R/G and B/G gain errors
 };
@@ -74,6 +75,9 @@ struct SceneConfig {
 
   // Objects.
   Interval target_instances{1, 1};  // per target object
+  // Relative weights of each count in target_instances (min first), e.g. {7, 3} for one instance in
+  // 70% of the frames and two in 30%. Empty: every count equally likely, as older scenes.
+  std::vector<double> target_instance_weights;
   double min_visible_fraction = 0.3;  // re-drawn (deterministically) below this
   double placement_radius = 0.25;     // targets within this distance of the table centre (metres)
 
