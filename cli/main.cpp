@@ -190,7 +190,8 @@ int main(int argc, char** argv) {
   train->add_option("--scale-min", tr.scale_min, "Whole-image samples: smallest scale factor (log-uniform up to --scale-max)")->check(CLI::Range(0.05, 1.0))->capture_default_str();
   train->add_option("--scale-max", tr.scale_max, "Whole-image samples: largest scale factor")->check(CLI::Range(1.0, 4.0))->capture_default_str();
   train->add_option("--crop-probability", tr.crop_probability, "Share of samples that are instance crops (0: none; inference then runs one pass)")->check(CLI::Range(0.0, 1.0))->capture_default_str();
-  train->add_flag("!--no-camera-augment", tr.camera_augment, "No exposure, gamma, white balance or JPEG augmentation");
+  train->add_flag("!--no-camera-augment", tr.camera_augment, "No exposure, gamma, white balance, JPEG or low-light augmentation");
+  train->add_option("--low-light-probability", tr.low_light_probability, "Share of frames first seen as a darker capture of themselves (light x1/128..x1/4, with the camera's noise)")->check(CLI::Range(0.0, 1.0))->capture_default_str();
   train->add_option("--stop-after", tr.stop_after, "Stop (with a checkpoint) after this many steps of this invocation: training in slices")->check(CLI::PositiveNumber);
   train->add_flag("--resume", tr.resume, "Continue the run in the output folder exactly where it stopped");
   train->add_flag("-q,--quiet", tr.quiet, "No progress output");

@@ -1,5 +1,6 @@
 // Auto-exposure (input_view.hpp; training and inference apply it): a dark frame is brought up to
-// the target mean luminance in linear light, a bright one is left alone.
+// the target mean luminance in linear light, a bright one is left alone. And training's darker
+// captures of a frame (dataset.hpp).
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -7,7 +8,10 @@
 #include <random>
 
 #include "canomap/core/error.hpp"
+#include "canomap/core/image.hpp"
+#include "canomap/core/sensor_noise.hpp"
 #include "canomap/trainer/input_view.hpp"
+#include "dataset.hpp"
 
 using namespace canomap;
 
@@ -69,4 +73,25 @@ TEST(Exposure, BrightFramesAreLeftAloneAndTheGainIsBounded) {
   const cv::Mat white = applyExposureGain(cv::Mat(4, 4, CV_8UC3, cv::Scalar(250, 250, 250)), 16);
   EXPECT_EQ(white.at<cv::Vec3b>(0, 0), cv::Vec3b(255, 255, 255));  // saturates
   EXPECT_THROW(exposureGain(cv::Mat(4, 4, CV_32FC3, cv::Scalar(0.1, 0.1, 0.1)), 0.15, 16), Error);
+}
+
+TEST(Exposure, ADarkerCaptureHasTheScaledSignalAndTheCamerasNoiseAtThatLevel) {
+  const cv::Mat grey(200, 200, CV_8UC3, cv::Scalar(128, 128, 128));
+  const double signal = srgbToLinear(128 / 255.0) / 16;
+  const cv::Mat dark = canomap::trainer::darkerCapture(grey, 1.0 / 16, 11);
+  double sum = 0, sum2 = 0;
+  for (int v = 0; v < dark.rows; ++v)
+    for (int u = 0; u < dark.cols; ++u) {
+      const double l = srgbToLinear(dark.at<cv::Vec3b>(v, u)[1] / 255.0);
+      sum += l, sum2 += l * l;
+    }
+  const double n = double(dark.total()), mean = sum / n, sigma = std::sqrt(sum2 / n - mean * mean);
+  EXPECT_NEAR(mean, signal, 0.03 * signal);
+  // The noise lies between the quietest and the noisiest camera of the ranges.
+  EXPECT_GT(sigma, 0.9 * sensorNoiseSigma(signal, kSensorShotNoise.first, kSensorReadNoise.first));
+  EXPECT_LT(sigma, 1.1 * sensorNoiseSigma(signal, kSensorShotNoise.second, kSensorReadNoise.second));
+  // Seeded: the same seed gives the same frame, another seed another one.
+  EXPECT_EQ(cv::countNonZero(canomap::trainer::darkerCapture(grey, 1.0 / 16, 11).reshape(1) != dark.reshape(1)), 0);
+  EXPECT_GT(cv::countNonZero(canomap::trainer::darkerCapture(grey, 1.0 / 16, 12).reshape(1) != dark.reshape(1)), 0);
+  EXPECT_THROW(canomap::trainer::darkerCapture(cv::Mat(4, 4, CV_32FC3), 0.5, 1), Error);
 }

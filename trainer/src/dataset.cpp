@@ -16,6 +16,7 @@
 #include "canomap/core/kdtree.hpp"
 #include "canomap/core/json_fields.hpp"
 #include "canomap/core/mesh_io.hpp"
+#include "canomap/core/sensor_noise.hpp"
 
 namespace canomap::trainer {
 
@@ -265,11 +266,45 @@ TrainingSet loadTrainingSet(const std::vector<fs::path>& datasets, std::vector<s
   return set;
 }
 
+cv::Mat darkerCapture(const cv::Mat& bgr, double factor, uint64_t seed) {
+  if (bgr.type() != CV_8UC3) throw Error("darkerCapture expects an 8-bit BGR image");
+  static const auto to_linear = [] {
+    std::array<float, 256> t{};
+    for (int i = 0; i < 256; ++i) t[size_t(i)] = float(srgbToLinear(i / 255.0));
+    return t;
+  }();
+  constexpr int kSteps = 65535;  // linear -> 8-bit sRGB; steps of 1.5e-5 keep the darkest codes exact
+  static const auto to_srgb8 = [] {
+    std::vector<uint8_t> t(kSteps + 1);
+    for (int i = 0; i <= kSteps; ++i) t[size_t(i)] = uint8_t(std::lround(std::clamp(linearToSrgb(double(i) / kSteps), 0.0, 1.0) * 255));
+    return t;
+  }();
+  std::mt19937_64 rng(seed);
+  auto uniform = [&](std::pair<double, double> r) { return r.first + (r.second - r.first) * (double(rng() >> 11) * 0x1.0p-53); };
+  const double shot = uniform(kSensorShotNoise), read = uniform(kSensorReadNoise);
+  cv::Mat gaussian(bgr.size(), CV_32FC3);
+  cv::RNG(rng()).fill(gaussian, cv::RNG::NORMAL, 0, 1);
+  cv::Mat out(bgr.size(), CV_8UC3);
+  for (int y = 0; y < bgr.rows; ++y) {
+    const uint8_t* in = bgr.ptr<uint8_t>(y);
+    const float* g = gaussian.ptr<float>(y);
+    uint8_t* o = out.ptr<uint8_t>(y);
+    for (int i = 0; i < 3 * bgr.cols; ++i) {
+      const double s = to_linear[in[i]] * factor;
+      const double v = std::clamp(s + sensorNoiseSigma(s, shot, read) * g[i], 0.0, 1.0);
+      o[i] = to_srgb8[size_t(std::lround(v * kSteps))];
+    }
+  }
+  return out;
+}
+
 Sample makeSample(const ImageRecord& r, const TrainingSet& set, const AugmentOptions& o, uint64_t seed) {
   std::mt19937_64 rng(seed);
   auto uniform = [&](double a, double b) { return a + (b - a) * (double(rng() >> 11) * 0x1.0p-53); };
   cv::Mat bgr = cv::imread(r.image.string(), cv::IMREAD_COLOR);
   if (bgr.empty()) throw InputError(r.image, "", "cannot decode the image");
+  if (o.augment && o.low_light_probability > 0 && uniform(0, 1) < o.low_light_probability)
+    bgr = darkerCapture(bgr, std::exp(uniform(std::log(o.low_light_min), std::log(o.low_light_max))), rng());
   bgr = applyExposureGain(bgr, exposureGain(bgr, o.exposure_target, o.max_exposure_gain));
   // Instance labels per pixel: the dense instance map, or the RLE masks.
   if (bgr.cols != r.width || bgr.rows != r.height)

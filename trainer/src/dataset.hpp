@@ -16,6 +16,10 @@
 #include "canomap/core/npy.hpp"
 #include "canomap/trainer/input_view.hpp"
 
+namespace cv {
+class Mat;
+}
+
 namespace canomap::trainer {
 
 struct ObjectData {
@@ -95,6 +99,9 @@ struct AugmentOptions {
   // Auto-exposure of every frame before its view and augmentation, as inference applies it
   // (input_view.hpp): a dim frame is seen as inference will see it. 0: off.
   double exposure_target = kExposureTarget, max_exposure_gain = kMaxExposureGain;
+  // With this probability a frame is first seen as a darker capture of it (darkerCapture), its
+  // light times a factor log-uniform in [low_light_min, low_light_max].
+  double low_light_probability = 0.2, low_light_min = 1.0 / 128, low_light_max = 0.25;
   double flip_probability = 0.5;
   double flip_max_residual = 0.03;  // objects whose flip_residual exceeds it are not flipped
   // Whole-image samples: the image scaled by s * (scale to fit), s log-uniform in [scale_min, scale_max].
@@ -145,6 +152,13 @@ struct Sample {
 inline bool croppable(const InstanceLabel& inst) { return !inst.ignore && inst.bbox[2] >= 2 && inst.bbox[3] >= 2; }
 
 // Decodes and augments one record; every random choice comes from `seed`.
+// The frame a camera would have captured with `factor` times its light (8-bit BGR in and out):
+// the linear signal scaled, the camera's shot and read noise at that level (sensor_noise.hpp),
+// and 8-bit sRGB again. Auto-exposure then brightens it as inference brightens a dark frame:
+// in a dim room the recipe's frames have a twentieth of their light, and the noise and the
+// coarse 8-bit levels of such a frame are what a model that never saw one fails on.
+cv::Mat darkerCapture(const cv::Mat& bgr, double factor, uint64_t seed);
+
 Sample makeSample(const ImageRecord& record, const TrainingSet& set, const AugmentOptions& options, uint64_t seed);
 
 

@@ -389,7 +389,7 @@ json configJson(const TrainOptions& o, const TrainingSet& set) {
     objects.push_back({{"name", obj->name}, {"bundle", obj->bundle.string()}, {"vertices", obj->vertices}, {"lbo", obj->K}, {"diameter_m", obj->diameter_m}});
   json datasets = json::array();
   for (const auto& d : o.datasets) datasets.push_back(fs::absolute(d).string());
-  return {{"config", o.config}, {"input", {o.input_width, o.input_height}}, {"embedding_dim", o.embedding_dim}, {"batch", o.batch},
+  json config = {{"config", o.config}, {"input", {o.input_width, o.input_height}}, {"embedding_dim", o.embedding_dim}, {"batch", o.batch},
           {"seed", o.seed}, {"steps", o.steps}, {"lr", o.lr}, {"weight_decay", o.weight_decay}, {"warmup_steps", o.warmup_steps},
           {"grad_clip", o.grad_clip}, {"sigma_e", o.sigma_e}, {"sigma_g_fraction", o.sigma_g_fraction},
           {"weights", {{"embedding", o.weight_embedding}, {"segmentation", o.weight_segmentation}, {"centre", o.weight_centre}, {"size", o.weight_size}}},
@@ -397,6 +397,9 @@ json configJson(const TrainOptions& o, const TrainingSet& set) {
           {"augment", {{"scale", {o.scale_min, o.scale_max}}, {"crop_probability", o.crop_probability}, {"crop_extent", {o.crop_extent_min, o.crop_extent_max}},
                        {"crop_jitter", o.crop_jitter}, {"camera", o.camera_augment}}},
           {"objects", objects}, {"datasets", datasets}};
+  // Recorded only when on, so that runs started before the option existed still --resume.
+  if (o.camera_augment && o.low_light_probability > 0) config["augment"]["low_light"] = o.low_light_probability;
+  return config;
 }
 
 // Linear warm-up, then cosine decay to 5% over the run's progress: the larger of the fraction of
@@ -579,7 +582,8 @@ TrainReport trainModel(const TrainOptions& o) {
   aug.flip_probability = o.flip_probability, aug.flip_max_residual = o.flip_max_residual, aug.scale_min = o.scale_min, aug.scale_max = o.scale_max;
   aug.color_jitter = o.color_jitter, aug.blur_probability = o.blur_probability, aug.noise_sigma = o.noise_sigma, aug.dense_points = o.dense_points;
   aug.crop_probability = o.crop_probability, aug.crop_extent_min = o.crop_extent_min, aug.crop_extent_max = o.crop_extent_max, aug.crop_jitter = o.crop_jitter;
-  if (!o.camera_augment) aug.exposure_probability = 0, aug.gamma_min = aug.gamma_max = 1, aug.white_balance = 0, aug.jpeg_probability = 0;
+  aug.low_light_probability = o.low_light_probability;
+  if (!o.camera_augment) aug.low_light_probability = 0, aug.exposure_probability = 0, aug.gamma_min = aug.gamma_max = 1, aug.white_balance = 0, aug.jpeg_probability = 0;
   Loader loader(set, train_images, aug, o.batch, o.seed, start_step, o.loader_threads, 2);
 
   // Replica 0 is `net`; with more than one, every operation of a replica runs on one thread

@@ -59,6 +59,11 @@ struct TrainOptions {
   // The camera's response the renderer does not vary: exposure x0.2..x2 (half of the samples),
   // gamma 0.7..1.4, white balance +-10%, JPEG quality 30..95 (30% of the samples). false: none.
   bool camera_augment = true;
+  // Low-light captures: this share of the frames is first seen as a darker capture of itself (its
+  // light x1/128..x1/4 with the camera's noise at that level; auto-exposure then brightens it as
+  // it brightens a dim room's frames). Off without camera_augment. Off by default: at 0.2 it
+  // helped frames darkened that way but cost 25% in distribution (docs/train.md, session 33).
+  double low_light_probability = 0;
 
   int checkpoint_every = 500, validate_every = 250;
   int val_images = 64;  // the first N held-out images are scored at each validation
