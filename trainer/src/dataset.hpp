@@ -101,7 +101,7 @@ struct AugmentOptions {
   double exposure_target = kExposureTarget, max_exposure_gain = kMaxExposureGain;
   // With this probability a frame is first seen as a darker capture of it (darkerCapture), its
   // light times a factor log-uniform in [low_light_min, low_light_max].
-  double low_light_probability = 0.2, low_light_min = 1.0 / 128, low_light_max = 0.25;
+  double low_light_probability = 0, low_light_min = 1.0 / 128, low_light_max = 0.25;
   double flip_probability = 0.5;
   double flip_max_residual = 0.03;  // objects whose flip_residual exceeds it are not flipped
   // Whole-image samples: the image scaled by s * (scale to fit), s log-uniform in [scale_min, scale_max].
