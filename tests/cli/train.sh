@@ -11,7 +11,17 @@ rm -rf "$OUT" && mkdir -p "$OUT" && cd "$OUT"
 fail() { echo "FAIL: $*" >&2; exit 1; }
 
 "$CANOMAP" prepare /usr/share/assimp/models/Collada/duck.dae -o duck --diameter 0.12 -q > /dev/null
-"$CANOMAP" generate duck -o data -n 24 --resolution 160x120 --samples 4 --seed 2 -q > /dev/null
+# The default scene with one duck per frame: these checks are of the trainer, not the recipe (the
+# recipe's two targets in 30% of the frames leave 24 frames' validation too noisy to fall
+# reliably in 300 steps); cli.infer and cli.demo run the default recipe end to end.
+"$PYTHON" - "$(dirname "$(realpath "$0")")/../../scenes/tabletop.json" one-duck.json <<'PY'
+import json, sys
+scene = json.load(open(sys.argv[1]))
+scene["targets"]["instances"] = [1, 1]
+scene["targets"].pop("instance_weights", None)
+json.dump(scene, open(sys.argv[2], "w"))
+PY
+"$CANOMAP" generate duck -o data -n 24 --resolution 160x120 --samples 4 --seed 2 --scene one-duck.json -q > /dev/null
 TRAIN=("$CANOMAP" train data --steps 30 --batch 4 --input 160x120 --validate-every 15 --seed 5 -j 1 --loader-threads 1 -q)
 
 "${TRAIN[@]}" -o full > full.log
