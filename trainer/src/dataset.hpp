@@ -151,7 +151,6 @@ struct Sample {
 // An instance a crop can centre: not ignored, and a box of at least 2 x 2 pixels.
 inline bool croppable(const InstanceLabel& inst) { return !inst.ignore && inst.bbox[2] >= 2 && inst.bbox[3] >= 2; }
 
-// Decodes and augments one record; every random choice comes from `seed`.
 // The frame a camera would have captured with `factor` times its light (8-bit BGR in and out):
 // the linear signal scaled, the camera's shot and read noise at that level (sensor_noise.hpp),
 // and 8-bit sRGB again. Auto-exposure then brightens it as inference brightens a dark frame:
@@ -159,6 +158,7 @@ inline bool croppable(const InstanceLabel& inst) { return !inst.ignore && inst.b
 // coarse 8-bit levels of such a frame are what a model that never saw one fails on.
 cv::Mat darkerCapture(const cv::Mat& bgr, double factor, uint64_t seed);
 
+// Decodes and augments one record; every random choice comes from `seed`.
 Sample makeSample(const ImageRecord& record, const TrainingSet& set, const AugmentOptions& options, uint64_t seed);
 
 
