@@ -5,6 +5,7 @@ add_library(canomap_inference
   src/frames.cpp
   src/infer.cpp
   src/matching.cpp
+  src/bootstrap.cpp
   src/metrics.cpp
   src/network.cpp
   src/pose.cpp

@@ -87,7 +87,7 @@ canomap_unit_test(inference_unit_tests inference/pose_test.cpp inference/matchin
 target_link_libraries(inference_unit_tests PRIVATE canomap_inference canomap_trainer ${OpenCV_LIBS})
 target_include_directories(inference_unit_tests PRIVATE ${PROJECT_SOURCE_DIR}/inference/src)
 target_include_directories(inference_unit_tests SYSTEM PRIVATE ${OpenCV_INCLUDE_DIRS})
-canomap_unit_test(inference_metrics_tests inference/metrics_test.cpp)
+canomap_unit_test(inference_metrics_tests inference/metrics_test.cpp inference/bootstrap_test.cpp)
 target_link_libraries(inference_metrics_tests PRIVATE canomap_inference)
 target_include_directories(inference_metrics_tests PRIVATE ${PROJECT_SOURCE_DIR}/inference/src)
 target_compile_definitions(inference_metrics_tests PRIVATE CANOMAP_BOP_TOOLKIT="${BOP_TOOLKIT}" CANOMAP_PYTHON="${SYSTEM_PYTHON}"

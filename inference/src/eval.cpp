@@ -25,6 +25,7 @@
 #include "canomap/inference/infer.hpp"
 #include "canomap/robot/grasp.hpp"
 #include "canomap/robot/simulate.hpp"
+#include "bootstrap.hpp"
 #include "estimator.hpp"
 #include "frames.hpp"
 #include "metrics.hpp"
@@ -470,6 +471,27 @@ EvalReport runEval(const EvalOptions& o) {
   report.mean_iou = std::accumulate(ious.begin(), ious.end(), 0.0) / double(ious.size());
   report.mean_network_iou = std::accumulate(network_ious.begin(), network_ious.end(), 0.0) / double(network_ious.size());
   report.median_geodesic_error = corr.empty() ? -1 : median(corr);
+  size_t frame_count = 0;  // frames with targets
+  {
+    // How far these figures could move with other frames of the scene (bootstrap over frames).
+    std::map<std::pair<int, int>, size_t> frame_of;
+    std::vector<std::vector<double>> frame_errors, frame_ious;
+    for (const auto& s : scores) {
+      const auto [it, added] = frame_of.try_emplace({s.scene_id, s.im_id}, frame_errors.size());
+      if (added) frame_errors.emplace_back(), frame_ious.emplace_back();
+      if (s.corr_median >= 0) frame_errors[it->second].push_back(s.corr_median);
+      frame_ious[it->second].push_back(s.iou);
+    }
+    frame_count = frame_errors.size();
+    fs::path name = fs::absolute(o.data).lexically_normal();
+    if (name.filename().empty()) name = name.parent_path();
+    const uint64_t seed = bootstrapSeed(name.filename().string());
+    report.median_geodesic_error_draws = bootstrapOverFrames(frame_errors, [](std::vector<double>& v) { return median(v); }, kBootstrapResamples, seed);
+    const Interval e = percentileInterval(report.median_geodesic_error_draws);
+    const Interval m = percentileInterval(bootstrapOverFrames(
+        frame_ious, [](std::vector<double>& v) { return std::accumulate(v.begin(), v.end(), 0.0) / double(v.size()); }, kBootstrapResamples, seed + 1));
+    report.median_geodesic_error_lo = e.lo, report.median_geodesic_error_hi = e.hi, report.mean_iou_lo = m.lo, report.mean_iou_hi = m.hi;
+  }
   {
     std::vector<double> px;
     for (const auto& t : scores) px.push_back(t.px_visib);
@@ -481,6 +503,9 @@ EvalReport runEval(const EvalOptions& o) {
   md << "| " << scores.size() << " | " << pct(report.m1) << " | " << num(std::accumulate(ious.begin(), ious.end(), 0.0) / ious.size(), "%.3f") << " | "
      << num(median(ious), "%.3f") << " | " << num(median(corr), "%.3f") << " | "
      << num(gps.empty() ? NAN : std::accumulate(gps.begin(), gps.end(), 0.0) / gps.size(), "%.3f") << " |\n\n";
+  md << "95% intervals, from " << kBootstrapResamples << " resamples of the " << frame_count << " frames (bootstrap; a frame's targets share its camera and light): "
+     << "median geodesic error " << num(report.median_geodesic_error_lo, "%.3f") << "-" << num(report.median_geodesic_error_hi, "%.3f") << ", mean IoU "
+     << num(report.mean_iou_lo, "%.3f") << "-" << num(report.mean_iou_hi, "%.3f") << ".\n\n";
   md << "Masks drawn from the poses (docs/inference.md; `--no-mask-from-pose` turns it off): "
      << (o.pose.mask_from_pose ? "on" : "off") << ". The network's own masks: mean IoU " << num(report.mean_network_iou, "%.3f") << ", median "
      << num(median(network_ious), "%.3f") << ", M1 "
@@ -713,20 +738,27 @@ std::vector<EvalReport> runEvalAcross(const EvalOptions& o, const std::vector<fs
   const EvalReport& first = reports.front();
   std::ostringstream md, csv;
   md << "# canomap eval across datasets\n\n- model: `" << o.model.string() << "`\n- ratio: each dataset's median geodesic error over the first's ("
-     << names.front() << ")\n- object size: the targets' median visible pixels, and as a share of the image width (the square root of the pixels over the width)\n\n";
-  md << "| dataset | targets | object size | M1 | mean mask IoU | network's mask IoU | median geodesic error / diameter | ratio | ADD-S 0.1d rigid | ADD-S 0.1d deformed | MSSD AR | MSPD AR |\n"
+     << names.front() << ")\n- object size: the targets' median visible pixels, and as a share of the image width (the square root of the pixels over the width)\n";
+  md << "- (lo-hi): 95% intervals from " << kBootstrapResamples << " resamples of each dataset's frames (a ratio's: the two datasets resampled independently, draw by draw)\n\n";
+  md << "| dataset | targets | object size | M1 | mean mask IoU (lo-hi) | network's mask IoU | median geodesic error / diameter (lo-hi) | ratio (lo-hi) | ADD-S 0.1d rigid | ADD-S 0.1d deformed | MSSD AR | MSPD AR |\n"
         "|---|---|---|---|---|---|---|---|---|---|---|---|\n";
-  csv << "dataset,targets,median_visible_pixels,m1,mean_iou,median_geodesic_error,ratio,adds_rigid,adds_deformed,mssd,mspd,mean_network_iou\n";
+  csv << "dataset,targets,median_visible_pixels,m1,mean_iou,median_geodesic_error,ratio,adds_rigid,adds_deformed,mssd,mspd,mean_network_iou,"
+         "mean_iou_lo,mean_iou_hi,median_geodesic_error_lo,median_geodesic_error_hi,ratio_lo,ratio_hi\n";
   for (size_t i = 0; i < reports.size(); ++i) {
     const EvalReport& r = reports[i];
     const double ratio = first.median_geodesic_error > 0 && r.median_geodesic_error >= 0 ? r.median_geodesic_error / first.median_geodesic_error : NAN;
+    // The first row against itself has no interval: its draws pair with themselves.
+    const Interval ratio_ci = i == 0 ? Interval{} : percentileInterval(drawRatios(r.median_geodesic_error_draws, first.median_geodesic_error_draws));
     const double side = r.image_width > 0 ? std::sqrt(r.median_visible_pixels) / r.image_width : NAN;
+    auto range = [](const Interval& c, const char* f) { return std::isnan(c.lo) ? std::string() : " (" + num(c.lo, f) + "-" + num(c.hi, f) + ")"; };
     md << "| [" << names[i] << "](" << names[i] << "/report.md) | " << r.instances << " | " << num(r.median_visible_pixels, "%.0f") << " px ("
-       << pct(side) << ") | " << pct(r.m1) << " | " << num(r.mean_iou, "%.3f") << " | " << num(r.mean_network_iou, "%.3f") << " | " << num(r.median_geodesic_error < 0 ? NAN : r.median_geodesic_error, "%.3f")
-       << " | " << num(ratio, "%.2f") << "x | " << pct(r.adds_rigid) << " | " << pct(r.adds_deformed) << " | " << num(r.mssd, "%.3f") << " | "
-       << num(r.mspd, "%.3f") << " |\n";
+       << pct(side) << ") | " << pct(r.m1) << " | " << num(r.mean_iou, "%.3f") << range({r.mean_iou_lo, r.mean_iou_hi}, "%.3f") << " | "
+       << num(r.mean_network_iou, "%.3f") << " | " << num(r.median_geodesic_error < 0 ? NAN : r.median_geodesic_error, "%.3f")
+       << range({r.median_geodesic_error_lo, r.median_geodesic_error_hi}, "%.3f") << " | " << num(ratio, "%.2f") << "x" << range(ratio_ci, "%.2f") << " | "
+       << pct(r.adds_rigid) << " | " << pct(r.adds_deformed) << " | " << num(r.mssd, "%.3f") << " | " << num(r.mspd, "%.3f") << " |\n";
     csv << names[i] << "," << r.instances << "," << r.median_visible_pixels << "," << r.m1 << "," << r.mean_iou << "," << r.median_geodesic_error << ","
-        << ratio << "," << r.adds_rigid << "," << r.adds_deformed << "," << r.mssd << "," << r.mspd << "," << r.mean_network_iou << "\n";
+        << ratio << "," << r.adds_rigid << "," << r.adds_deformed << "," << r.mssd << "," << r.mspd << "," << r.mean_network_iou << "," << r.mean_iou_lo
+        << "," << r.mean_iou_hi << "," << r.median_geodesic_error_lo << "," << r.median_geodesic_error_hi << "," << ratio_ci.lo << "," << ratio_ci.hi << "\n";
   }
   writeFileAtomic(o.output / "datasets.md", md.str());
   writeFileAtomic(o.output / "datasets.csv", csv.str());

@@ -182,6 +182,15 @@ for r in rows:
     px = np.median([float(f["px_visib"]) for f in frames])
     assert int(r["targets"]) == len(frames) and abs(float(r["mean_iou"]) - iou) < 1e-6, (r, iou)
     assert abs(float(r["median_visible_pixels"]) - px) <= 0.5 * px, (r, px)
+    # Bootstrap intervals over frames: each bound of the median is one target's error (a
+    # resample's median is one of its values), each bound of the mean IoU within the IoUs' range.
+    errs = [float(f["corr_median_ge"]) for f in frames if float(f["corr_median_ge"]) >= 0]
+    lo, hi = float(r["median_geodesic_error_lo"]), float(r["median_geodesic_error_hi"])
+    assert lo <= float(r["median_geodesic_error"]) <= hi, r
+    assert all(min(abs(b - e) for e in errs) <= 1e-5 * max(b, 1e-9) for b in (lo, hi)), (lo, hi, errs)
+    ious = [float(f["iou"]) for f in frames]
+    assert min(ious) - 1e-6 <= float(r["mean_iou_lo"]) <= iou <= float(r["mean_iou_hi"]) <= max(ious) + 1e-6, (r, ious)
+assert rows[0]["ratio_lo"] == "nan" and float(rows[1]["ratio_lo"]) <= float(rows[1]["ratio_hi"]), rows
 near, far = (float(r["median_visible_pixels"]) for r in rows)
 assert far < near, "the far camera sees the duck smaller"
 print(f"eval across datasets: rows agree with frames.csv; the duck covers {near:.0f} px near, {far:.0f} px at 1 m")

@@ -3,6 +3,7 @@
 // their accuracy on a held-out dataset. Methods and measured figures: docs/inference.md.
 #pragma once
 
+#include <cmath>
 #include <cstdint>
 #include <filesystem>
 #include <string>
@@ -120,6 +121,10 @@ struct EvalReport {
   double mean_iou = 0;
   double mean_network_iou = 0;  // of the network's own masks (before PoseOptions::mask_from_pose)
   double median_geodesic_error = -1;  // median over targets of each target's median pixel error / diameter
+  // 95% bootstrap intervals, frames resampled (inference/src/bootstrap.hpp), and the median's
+  // draws in order (two datasets' draws give their ratio's interval).
+  double median_geodesic_error_lo = NAN, median_geodesic_error_hi = NAN, mean_iou_lo = NAN, mean_iou_hi = NAN;
+  std::vector<double> median_geodesic_error_draws;
   double adds_rigid = 0, adds_deformed = 0;  // ADD-S recall at 10% of the diameter (default method)
   double mssd = 0, mspd = 0;    // BOP's average recalls
   double median_visible_pixels = 0;  // of the targets (how large the object is in the images)
