@@ -231,6 +231,8 @@ int main(int argc, char** argv) {
         ->check(CLI::Range(0.0, 10.0))->capture_default_str();
     c->add_flag("!--no-leftover-instances", p.leftover_instances,
                 "Instance crops: do not crop what the whole image classes as an object but no instance holds (an instance the centre head missed)");
+    c->add_flag("!--no-instance-split", p.split_instances,
+                "With depth: do not split off an instance's mask the piece its pose leaves unexplained (a second, touching instance) as an instance of its own");
     c->add_option("--exposure-target", p.exposure_target,
                   "Auto-exposure: brighten a darker frame (in linear light) until its mean luminance is this (0..1; 0: off)")
         ->check(CLI::Range(0.0, 1.0))->capture_default_str();

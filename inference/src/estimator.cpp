@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <deque>
 #include <numeric>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
@@ -311,6 +312,9 @@ void redrawMaskFromPose(InstanceResult& inst, const Frame& frame, const ModelObj
   // The network's blur at the silhouette is a band a few pixels wide, which an opening removes; a
   // part the pose does not follow (bent, where no field was kept) is wider, and stays.
   cv::morphologyEx(other, other, cv::MORPH_OPEN, cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(2 * radius + 1, 2 * radius + 1)));
+  inst.unexplained.assign(size_t(W) * H, 0);
+  for (int v = v0; v <= v1; ++v)
+    for (int u = u0; u <= u1; ++u) inst.unexplained[size_t(v) * W + u] = other.at<uint8_t>(v - y0, u - x0);
   // The pose is trusted where the mesh it draws overlaps the network's mask by IoU >= mask_min_agreement.
   // Outside the window both are empty, as is the network's mask.
   int64_t both = 0, on = 0, pixels = 0;
@@ -422,8 +426,18 @@ FrameResult Estimator::run(const Frame& frame, const PoseOptions& o) const {
   double network_ms = 0;
   const Prediction prediction = predict(frame, o, &network_ms);
   FrameResult result = solve(frame, prediction, o);
-  result.network_ms = network_ms;
+  result.network_ms += network_ms;  // solve adds the crops it takes while splitting instances
   return result;
+}
+
+InstanceView Estimator::cropInstance(const cv::Mat& bgr, const InputTransform& whole_view, const InstanceBox& box, const PoseOptions& o) const {
+  const double extent = o.crop_extent > 0 ? o.crop_extent : model_.crop_extent;
+  // At most 8x the whole image's scale: a box of a few pixels is a false peak, not an object.
+  const int W = model_.input_width, H = model_.input_height;
+  ViewTransform view = cropView(box.u, box.v, box.w, box.h, extent, W, H);
+  const double max_scale = 8 * whole_view.scale;
+  if (view.scale > max_scale) view = {max_scale, (W - 1) / 2.0 - box.u * max_scale, (H - 1) / 2.0 - box.v * max_scale};
+  return InstanceView{box, OutputMaps(network_->run(networkInput(bgr, model_, view)), model_, view)};
 }
 
 Prediction Estimator::predict(const Frame& frame, const PoseOptions& o, double* ms) const {
@@ -433,15 +447,7 @@ Prediction Estimator::predict(const Frame& frame, const PoseOptions& o, double* 
   const cv::Mat bgr = applyExposureGain(frame.bgr, gain);
   Prediction p{OutputMaps(network_->run(networkInput(bgr, model_, whole_view)), model_, whole_view), {}, gain};
   if (model_.crop_extent > 0 && o.instance_crops) {
-    const double extent = o.crop_extent > 0 ? o.crop_extent : model_.crop_extent;
-    auto crop = [&](const InstanceBox& box) {
-      // At most 8x the whole image's scale: a box of a few pixels is a false peak, not an object.
-      const int W = model_.input_width, H = model_.input_height;
-      ViewTransform view = cropView(box.u, box.v, box.w, box.h, extent, W, H);
-      const double max_scale = 8 * whole_view.scale;
-      if (view.scale > max_scale) view = {max_scale, (W - 1) / 2.0 - box.u * max_scale, (H - 1) / 2.0 - box.v * max_scale};
-      return InstanceView{box, OutputMaps(network_->run(networkInput(bgr, model_, view)), model_, view)};
-    };
+    auto crop = [&](const InstanceBox& box) { return cropInstance(bgr, whole_view, box, o); };
     auto viewOf = [&](const InstanceBox& box) {
       InstanceView view = crop(box);
       // The whole image's box of a small object is coarse (its size head reads a few stride-4
@@ -514,9 +520,13 @@ FrameResult Estimator::solve(const Frame& frame, const Prediction& prediction, c
   result.decode_ms = msSince(t0);
   const int D = model_.embedding_dim;
 
-  for (InstanceResult& inst : result.instances) {
+  std::deque<InstanceView> split_views;  // views cropped while splitting (below); their `view` indices continue Prediction::views'
+  auto solveInstance = [&](InstanceResult& inst) {
     const ModelObject& object = model_.objects[size_t(inst.object)];
-    const OutputMaps& maps = inst.view >= 0 ? prediction.views[size_t(inst.view)].maps : prediction.whole;
+    const size_t predicted = prediction.views.size();
+    const OutputMaps& maps = inst.view < 0                     ? prediction.whole
+                             : size_t(inst.view) < predicted ? prediction.views[size_t(inst.view)].maps
+                                                               : split_views[size_t(inst.view) - predicted].maps;
     inst.view_scale = maps.transform().scale;
     // Step 1: the top-K vertices of every sampled pixel's unit embedding.
     t0 = std::chrono::steady_clock::now();
@@ -798,6 +808,86 @@ FrameResult Estimator::solve(const Frame& frame, const Prediction& prediction, c
     if (inst.ok && have_depth && o.mask_from_pose && !o.paper)
       redrawMaskFromPose(inst, frame, object, *casters_[size_t(inst.object)], deformed_cam, o);
     result.pose_ms += msSince(t0);
+  };
+  for (InstanceResult& inst : result.instances) solveInstance(inst);
+
+  // Two instances of one object that touch or overlap often give one centre peak, and the crop's
+  // segmentation (per object, not per instance) one mask: the pose then explains one of them and
+  // leaves the other's pixels unexplained. The largest unexplained piece is cropped again (a
+  // network pass centred on it, as a cascade re-crops a detection) and becomes an instance of its
+  // own where its pose is trusted (its mask drawn from it, within the depth image) and lies away
+  // from the first's; the first is then posed again without the second's pixels. A part that bent
+  // away from the pose is not split off where a deformation field followed it (its pixels are
+  // explained) or where its own pose does not lie on the depth image as a whole object would.
+  if (o.split_instances && have_depth && o.mask_from_pose && !o.paper && !prediction.views.empty()) {
+    const cv::Mat bgr = applyExposureGain(frame.bgr, prediction.exposure_gain);
+    const InputTransform whole_view = prediction.whole.transform();
+    const size_t first_round = result.instances.size();
+    for (size_t i = 0; i < first_round; ++i) {
+      const InstanceResult& a = result.instances[i];
+      if (!a.ok || a.unexplained.empty() || a.view < 0) continue;
+      cv::Mat1b unexplained(height, width);
+      std::copy(a.unexplained.begin(), a.unexplained.end(), unexplained.begin());
+      cv::Mat1i labels, stats;
+      cv::Mat1d centroids;
+      const int n = cv::connectedComponentsWithStats(unexplained, labels, stats, centroids, 8, CV_32S);
+      int largest = 0;
+      for (int l = 1; l < n; ++l)
+        if (largest == 0 || stats(l, cv::CC_STAT_AREA) > stats(largest, cv::CC_STAT_AREA)) largest = l;
+      if (largest == 0 || stats(largest, cv::CC_STAT_AREA) < std::max(4 * o.min_pixels, int(o.split_min_share * a.mask_pixels))) continue;
+      const InstanceBox piece{a.object, stats(largest, cv::CC_STAT_LEFT) + (stats(largest, cv::CC_STAT_WIDTH) - 1) / 2.0,
+                              stats(largest, cv::CC_STAT_TOP) + (stats(largest, cv::CC_STAT_HEIGHT) - 1) / 2.0,
+                              double(stats(largest, cv::CC_STAT_WIDTH)), double(stats(largest, cv::CC_STAT_HEIGHT))};
+      const auto tn = std::chrono::steady_clock::now();
+      InstanceView view = cropInstance(bgr, whole_view, piece, o);
+      result.network_ms += msSince(tn);
+      // The second instance: the new crop's mask without what the first's pose explains.
+      const std::vector<uint8_t>& network = a.network_mask.empty() ? a.mask : a.network_mask;
+      InstanceResult b = decodeView(view, width, height, o);
+      if (b.mask.empty()) continue;
+      auto explainedByA = [&](size_t k) { return network[k] && !a.unexplained[k]; };
+      const int step = o.pixel_step > 0 ? o.pixel_step : std::max(1, int(std::lround(1.0 / view.maps.transform().scale)));
+      b.mask_pixels = 0;
+      b.pixels.clear();
+      for (int v = 0; v < height; ++v)
+        for (int u = 0; u < width; ++u) {
+          const size_t k = size_t(v) * width + u;
+          if (b.mask[k] && explainedByA(k)) b.mask[k] = 0;
+          if (!b.mask[k]) continue;
+          ++b.mask_pixels;
+          if (u % step == 0 && v % step == 0) b.pixels.emplace_back(u, v);
+        }
+      thinToBudget(b, step, o.max_correspondences);
+      if (b.mask_pixels < o.min_pixels || b.pixels.size() < 3) continue;
+      b.view = int(prediction.views.size() + split_views.size());
+      split_views.push_back(std::move(view));
+      solveInstance(b);
+      const double d = model_.objects[size_t(a.object)].diameter_m;
+      const bool trusted = b.ok && !b.network_mask.empty() && b.inliers >= 20 &&
+                           (b.T_cam_obj.translation() - a.T_cam_obj.translation()).norm() > o.split_min_distance * d;
+      if (!trusted) continue;
+      // The first instance again, from its own view's pixels that the second does not hold.
+      InstanceResult rest;
+      rest.object = a.object;
+      rest.view = a.view;
+      rest.mask.assign(size_t(width) * height, 0);
+      const int rest_step = o.pixel_step > 0 ? o.pixel_step : std::max(1, int(std::lround(1.0 / prediction.views[size_t(a.view)].maps.transform().scale)));
+      for (int v = 0; v < height; ++v)
+        for (int u = 0; u < width; ++u) {
+          const size_t k = size_t(v) * width + u;
+          if (!network[k] || b.mask[k]) continue;
+          rest.mask[k] = 1;
+          ++rest.mask_pixels;
+          if (u % rest_step == 0 && v % rest_step == 0) rest.pixels.emplace_back(u, v);
+        }
+      thinToBudget(rest, rest_step, o.max_correspondences);
+      if (rest.mask_pixels < o.min_pixels || rest.pixels.size() < 3) continue;
+      solveInstance(rest);
+      if (!rest.ok) continue;
+      result.instances[i] = std::move(rest);
+      result.instances.push_back(std::move(b));
+      result.instances.back().split = true;
+    }
   }
   return result;
 }

@@ -82,6 +82,10 @@ struct InstanceResult {
   std::vector<double> turn_on_surface, turn_seen_through;
   int turned = -1;
   int view = -1;  // the Prediction::views entry its mask and canonical map came from (-1: the whole image)
+  bool split = false;  // split off another instance's mask: what that instance's pose left unexplained
+  // mask_from_pose: the network's pixels the posed mesh does not explain, in pieces wider than the
+  // network's blur at a silhouette (image-sized; empty where no mask was drawn from a pose).
+  std::vector<uint8_t> unexplained;
   double view_scale = 0;  // network input pixels per image pixel of that view
 };
 
@@ -161,6 +165,8 @@ class Estimator {
   std::vector<Pose> principal_;  // per object: its centroid and principal axes (the turn check's half-turns)
   std::vector<std::unique_ptr<RayCaster>> casters_;  // per object: its mesh in the object frame (masks from poses)
   std::vector<std::vector<cv::Vec3b>> colours_;
+  // A network pass on the crop around `box` (bgr: the frame after auto-exposure).
+  InstanceView cropInstance(const cv::Mat& bgr, const InputTransform& whole_view, const InstanceBox& box, const PoseOptions& options) const;
 };
 
 // An 8-bit BGR image as PNG, atomically.

@@ -281,6 +281,8 @@ EvalReport runEval(const EvalOptions& o) {
       if (maps.exposure_gain > 1) exposure_gains.push_back(maps.exposure_gain);
       std::vector<FrameResult> results;
       for (const Variant& v : variants) results.push_back(est.solve(frame, maps, v.options));
+      // The default variant's solve also runs the network where it splits touching instances.
+      network_ms += results[0].network_ms;
       decode_ms += results[0].decode_ms, matching_ms += results[0].matching_ms, pose_ms += results[0].pose_ms;
       const Plane<uint32_t> gt_vertex = readExrUint(scene / "canomap" / "vertex" / (stem + ".exr"));
       const Plane<uint8_t> gt_instance = readPngGray(scene / "canomap" / "instance" / (stem + ".png"));

@@ -87,7 +87,7 @@ json frameJson(const FrameRef& ref, const Frame& frame, const FrameResult& r, co
                          {"mask_pixels", inst.mask_pixels},
                          {"mask_from_pose", !inst.network_mask.empty()},
                          {"bbox", {x0, y0, x1 - x0 + 1, y1 - y0 + 1}},
-                         {"view", {{"crop", inst.view >= 0}, {"scale", inst.view_scale}}},
+                         {"view", {{"crop", inst.view >= 0}, {"scale", inst.view_scale}, {"split", inst.split}}},
                          {"object", object},
                          {"deformation", deformationToJson(inst.deformation)},
                          {"parts", parts}});

@@ -4,6 +4,7 @@
 // piece the pose does not explain are handled; a wrong pose leaves the network's mask.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <opencv2/imgproc.hpp>
 
 #include "canomap/core/camera.hpp"
@@ -156,6 +157,36 @@ TEST(MaskFromPose, APieceThePoseDoesNotExplainIsKept) {
   // The piece keeps the network's blur; the object's own silhouette does not.
   EXPECT_GT(iou(inst.mask, sc.visible), before + 0.03);
   EXPECT_GT(iou(inst.mask, sc.visible), 0.9);
+}
+
+TEST(MaskFromPose, ASecondTouchingInstanceIsWhatThePoseLeavesUnexplained) {
+  // A second box like the object, touching its end: the network's per-object segmentation gives
+  // one mask over both. What the pose leaves unexplained (the instance split's input) is the
+  // second box, without the first's blurred silhouette.
+  const Eigen::Vector3d second_centre(0.13, 0.05, 0.03), half(0.06, 0.04, 0.03);
+  const Scene sc = render({{second_centre, half}}, true);
+  const Scene first = render({{second_centre, half}}, false);
+  InstanceResult inst = networkInstance(sc, 3);
+  redraw(sc, inst);
+  ASSERT_EQ(inst.unexplained.size(), inst.mask.size());
+  int64_t second_pixels = 0, second_unexplained = 0, first_unexplained = 0, unexplained = 0;
+  for (size_t i = 0; i < sc.visible.size(); ++i) {
+    const bool second = sc.visible[i] && !first.visible[i];
+    second_pixels += second;
+    second_unexplained += second && inst.unexplained[i];
+    first_unexplained += first.visible[i] && inst.unexplained[i];
+    unexplained += inst.unexplained[i];
+  }
+  ASSERT_GT(second_pixels, 1000);
+  EXPECT_GT(second_unexplained, 0.97 * second_pixels);
+  EXPECT_LT(first_unexplained, 0.01 * first.visible_pixels);
+  // Beyond the second box: only the network's 3-pixel blur around it.
+  EXPECT_LT(unexplained - second_unexplained, 0.35 * second_pixels);
+  // A lone object leaves nothing unexplained: the blur at its silhouette is opened away.
+  const Scene alone = render();
+  InstanceResult lone = networkInstance(alone, 3);
+  redraw(alone, lone);
+  EXPECT_EQ(std::count(lone.unexplained.begin(), lone.unexplained.end(), 1), 0);
 }
 
 TEST(MaskFromPose, AWrongPoseLeavesTheNetworksMask) {

@@ -47,6 +47,12 @@ struct PoseOptions {
   // Instance crops: what the whole image classes as an object but no crop's instance holds (an
   // instance the centre head missed) gets a crop of its own.
   bool leftover_instances = true;
+  // Instance crops with depth and mask_from_pose: the largest piece of an instance's mask that its
+  // pose leaves unexplained, of at least split_min_share of the mask, becomes an instance of its own
+  // where its own pose is trusted (its mask drawn from it) and lies split_min_distance x diameter
+  // or more from the first's (two touching instances that the centre head saw as one).
+  bool split_instances = true;
+  double split_min_share = 0.25, split_min_distance = 0.3;
   // Auto-exposure (trainer/input_view.hpp, as training applies it to its frames): a frame darker
   // than exposure_target (mean luminance in linear light) is brightened to it, by a gain of at
   // most max_exposure_gain, before the network sees it. 0: off.
