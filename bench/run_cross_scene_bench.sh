@@ -4,14 +4,15 @@
 # a dim room, then scores the model on all of them with one `canomap eval` (OUT/eval/datasets.md:
 # each row's median geodesic error relative to the first row, tabletop as trained).
 #   bash bench/run_cross_scene_bench.sh BUILD MODEL BUNDLE OUT [FRAMES [eval flags...]]
-# e.g. bash bench/run_cross_scene_bench.sh build fit/model.cmap fit/object /tmp/cross 32
+# e.g. bash bench/run_cross_scene_bench.sh build fit/model.cmap fit/object /tmp/cross 96
+# 96 frames per set by default: on 32 a median moves by about 20% either way (eval's 95% intervals).
 # The frames use seed 2000003 (a fit's own held-out frames use seed + 1000003) at 320x240 (16:9
 # cameras: 320x180), the resolution fits train at. NATIVE=1 renders them at the shipped scenes'
 # own resolution instead (640x480, 16:9 cameras 640x360), as the cameras deliver them: inference
 # then finds instances on the image scaled to the model's input and crops them from the full
 # image. A rerun reuses the rendered sets.
 set -euo pipefail
-BUILD=$1 MODEL=$2 BUNDLE=$3 OUT=$4 FRAMES=${5:-32}
+BUILD=$1 MODEL=$2 BUNDLE=$3 OUT=$4 FRAMES=${5:-96}
 shift $(( $# < 5 ? $# : 5 ))
 if [ "${NATIVE:-0}" = 1 ]; then R43=640x480 R169=640x360; else R43=320x240 R169=320x180; fi
 C=${CANOMAP:-$BUILD/cli/canomap}
