@@ -487,7 +487,7 @@ EvalReport runEval(const EvalOptions& o) {
     frame_count = frame_errors.size();
     fs::path name = fs::absolute(o.data).lexically_normal();
     if (name.filename().empty()) name = name.parent_path();
-    const uint64_t seed = bootstrapSeed(name.filename().string());
+    const uint64_t seed = o.bootstrap_seed ? o.bootstrap_seed : bootstrapSeed(name.filename().string());
     report.median_geodesic_error_draws = bootstrapOverFrames(frame_errors, [](std::vector<double>& v) { return median(v); }, kBootstrapResamples, seed);
     const Interval e = percentileInterval(report.median_geodesic_error_draws);
     const Interval m = percentileInterval(bootstrapOverFrames(
@@ -734,6 +734,7 @@ std::vector<EvalReport> runEvalAcross(const EvalOptions& o, const std::vector<fs
     EvalOptions one = o;
     one.data = datasets[i];
     one.output = o.output / names[i];
+    one.bootstrap_seed = bootstrapSeed(names[i]);  // names are unique: independent resamples
     if (!o.quiet) std::fprintf(stderr, "eval %zu/%zu: %s\n", i + 1, datasets.size(), datasets[i].c_str());
     reports.push_back(runEval(one));
   }

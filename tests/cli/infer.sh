@@ -60,6 +60,8 @@ for f in sorted(glob.glob("inf/*.json")):
         assert T.shape == (4, 4) and np.allclose(T[3], [0, 0, 0, 1])
         R = T[:3, :3]
         assert np.allclose(R @ R.T, np.eye(3), atol=1e-9), "not a rotation"
+        assert isinstance(inst["view"]["crop"], bool) and isinstance(inst["view"]["split"], bool), inst["view"]
+        assert not inst["view"]["split"] or inst["view"]["crop"], "a split instance comes from a crop"
         assert {p["name"] for p in inst["parts"]} == {"front", "back"}
         for p in inst["parts"]:
             assert np.allclose(np.array(p["T_cam_part"])[:3, :3], R), "a part's orientation is not the object's"

@@ -108,6 +108,9 @@ struct EvalOptions {
   std::filesystem::path output;             // report folder: report.md, frames.csv, PNG plots
   std::string depth_source = "depth";
   int max_images = 0;                       // 0: all
+  // The seed of the bootstrap intervals (0: from the dataset's folder name; runEvalAcross gives
+  // each dataset its own, so that two of one name still resample independently).
+  uint64_t bootstrap_seed = 0;
   // Which variants to score (each one full pass over the images).
   bool paper = true, rgb_only = true, no_icp = true;
   PoseOptions pose;
