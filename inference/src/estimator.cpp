@@ -91,6 +91,24 @@ void thinToBudget(InstanceResult& inst, int step, int max_correspondences) {
   std::erase_if(inst.pixels, [&](const Eigen::Vector2i& p) { return p.x() % coarse != 0 || p.y() % coarse != 0; });
 }
 
+// One sampled pixel per network input pixel of the view the instance is read from (or every
+// o.pixel_step-th image pixel).
+int samplingStep(const InputTransform& t, const PoseOptions& o) { return o.pixel_step > 0 ? o.pixel_step : std::max(1, int(std::lround(1.0 / t.scale))); }
+
+// An instance whose mask was set anew: its pixel count and its sampled pixels again.
+void resample(InstanceResult& inst, int width, int height, const InputTransform& t, const PoseOptions& o) {
+  const int step = samplingStep(t, o);
+  inst.mask_pixels = 0;
+  inst.pixels.clear();
+  for (int v = 0; v < height; ++v)
+    for (int u = 0; u < width; ++u) {
+      if (!inst.mask[size_t(v) * width + u]) continue;
+      ++inst.mask_pixels;
+      if (u % step == 0 && v % step == 0) inst.pixels.emplace_back(u, v);
+    }
+  thinToBudget(inst, step, o.max_correspondences);
+}
+
 Points toPoints(const std::vector<Eigen::Vector3d>& v) {
   Points p(3, Eigen::Index(v.size()));
   for (size_t i = 0; i < v.size(); ++i) p.col(Eigen::Index(i)) = v[i];
@@ -176,7 +194,7 @@ std::vector<InstanceResult> decodeInstances(const OutputMaps& maps, int width, i
       maps.sample(u, v, 0, C + 1, logits.data());
       cls[size_t(v) * width + u] = int8_t(std::max_element(logits.begin(), logits.end()) - logits.begin());
     }
-  const int step = o.pixel_step > 0 ? o.pixel_step : std::max(1, int(std::lround(1.0 / transform.scale)));
+  const int step = samplingStep(transform, o);
 
   for (int obj = 0; obj < C; ++obj) {
     const std::vector<Peak> peaks = centrePeaks(maps, obj, o.centre_threshold);
@@ -362,7 +380,7 @@ InstanceResult decodeView(const InstanceView& view, int width, int height, const
     const double d = std::hypot(peaks[k].u - box.u, peaks[k].v - box.v);
     if (d < nearest) nearest = d, own = k;
   }
-  const int step = o.pixel_step > 0 ? o.pixel_step : std::max(1, int(std::lround(1.0 / t.scale)));
+  const int step = samplingStep(t, o);
   std::vector<float> logits(size_t(C) + 1);
   cv::Mat1b object(v1 - v0 + 1, u1 - u0 + 1, uint8_t(0));
   for (int v = v0; v <= v1; ++v)
@@ -845,19 +863,9 @@ FrameResult Estimator::solve(const Frame& frame, const Prediction& prediction, c
       const std::vector<uint8_t>& network = a.network_mask.empty() ? a.mask : a.network_mask;
       InstanceResult b = decodeView(view, width, height, o);
       if (b.mask.empty()) continue;
-      auto explainedByA = [&](size_t k) { return network[k] && !a.unexplained[k]; };
-      const int step = o.pixel_step > 0 ? o.pixel_step : std::max(1, int(std::lround(1.0 / view.maps.transform().scale)));
-      b.mask_pixels = 0;
-      b.pixels.clear();
-      for (int v = 0; v < height; ++v)
-        for (int u = 0; u < width; ++u) {
-          const size_t k = size_t(v) * width + u;
-          if (b.mask[k] && explainedByA(k)) b.mask[k] = 0;
-          if (!b.mask[k]) continue;
-          ++b.mask_pixels;
-          if (u % step == 0 && v % step == 0) b.pixels.emplace_back(u, v);
-        }
-      thinToBudget(b, step, o.max_correspondences);
+      for (size_t k = 0; k < b.mask.size(); ++k)
+        if (network[k] && !a.unexplained[k]) b.mask[k] = 0;  // explained by the first's pose
+      resample(b, width, height, view.maps.transform(), o);
       if (b.mask_pixels < o.min_pixels || b.pixels.size() < 3) continue;
       b.view = int(prediction.views.size() + split_views.size());
       split_views.push_back(std::move(view));
@@ -871,16 +879,8 @@ FrameResult Estimator::solve(const Frame& frame, const Prediction& prediction, c
       rest.object = a.object;
       rest.view = a.view;
       rest.mask.assign(size_t(width) * height, 0);
-      const int rest_step = o.pixel_step > 0 ? o.pixel_step : std::max(1, int(std::lround(1.0 / prediction.views[size_t(a.view)].maps.transform().scale)));
-      for (int v = 0; v < height; ++v)
-        for (int u = 0; u < width; ++u) {
-          const size_t k = size_t(v) * width + u;
-          if (!network[k] || b.mask[k]) continue;
-          rest.mask[k] = 1;
-          ++rest.mask_pixels;
-          if (u % rest_step == 0 && v % rest_step == 0) rest.pixels.emplace_back(u, v);
-        }
-      thinToBudget(rest, rest_step, o.max_correspondences);
+      for (size_t k = 0; k < rest.mask.size(); ++k) rest.mask[k] = network[k] && !b.mask[k];
+      resample(rest, width, height, prediction.views[size_t(a.view)].maps.transform(), o);
       if (rest.mask_pixels < o.min_pixels || rest.pixels.size() < 3) continue;
       solveInstance(rest);
       if (!rest.ok) continue;
