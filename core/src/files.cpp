@@ -18,22 +18,25 @@ namespace canomap {
 
 namespace fs = std::filesystem;
 
-fs::path temporaryPathFor(const fs::path& path) {
-  // Unique across processes and hosts writing one shared folder (shards of `generate` on a
-  // cluster's NFS or Lustre): host name, PID and a random part; PIDs alone repeat across hosts.
-  static const std::string host = [] {
+const std::string& processTag() {
+  // PIDs alone repeat across hosts writing one shared folder (shards of `generate` on a
+  // cluster's NFS or Lustre), hence the host name.
+  static const std::string tag = [] {
     char name[256] = {0};
-    if (::gethostname(name, sizeof name - 1) != 0 || !name[0]) return std::string("host");
-    std::string h(name);
-    for (char& c : h)
+    std::string host = ::gethostname(name, sizeof name - 1) == 0 && name[0] ? std::string(name) : std::string("host");
+    for (char& c : host)
       if (c == '/' || c == ' ') c = '_';
-    return h.substr(0, 64);
+    return host.substr(0, 64) + "-" + std::to_string(::getpid());
   }();
+  return tag;
+}
+
+fs::path temporaryPathFor(const fs::path& path) {
   thread_local std::mt19937_64 rng(std::random_device{}() ^ (uint64_t(::getpid()) << 32) ^
                                    uint64_t(std::chrono::steady_clock::now().time_since_epoch().count()));
   char random_part[17];
   std::snprintf(random_part, sizeof random_part, "%016llx", static_cast<unsigned long long>(rng()));
-  return path.parent_path() / (".tmp-" + host + "-" + std::to_string(::getpid()) + "-" + random_part + "-" + path.filename().string());
+  return path.parent_path() / (".tmp-" + processTag() + "-" + random_part + "-" + path.filename().string());
 }
 
 void writeFileAtomic(const fs::path& path, const std::string& contents, bool durable) {

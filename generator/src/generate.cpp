@@ -264,7 +264,11 @@ GenerateReport generateDataset(const GenerateOptions& o) {
           const FrameSpec spec = randomizer.draw(f);
           const fs::path dir = sceneDir(data, split_of(spec), spec.scene_id);
           const std::string stem = imageStem(spec.im_id);
-          for (const char* sub : {"rgb", "depth", "canomap/specs", "canomap/depth", "canomap/tmp"}) fs::create_directories(dir / sub);
+          for (const char* sub : {"rgb", "depth", "canomap/specs", "canomap/depth"}) fs::create_directories(dir / sub);
+          // Render outputs wait in a folder of this process's own: shards sharing the scene
+          // folder each remove theirs when done, never another's (still rendering) files.
+          const fs::path tmp = fs::absolute(dir / "canomap" / "tmp" / processTag());
+          fs::create_directories(tmp);
           // Exact deformed vertices: Blender renders them, the annotator ray-casts them.
           json deformed = json::object();
           int gt_id = 0;
@@ -287,8 +291,7 @@ GenerateReport generateDataset(const GenerateOptions& o) {
             ++gt_id;
           }
           writeFrameSpec(dir / "canomap" / "specs" / (stem + ".json"), spec);
-          const fs::path tmp = fs::absolute(dir / "canomap" / "tmp");
-          const std::string tag = stem + ".w" + std::to_string(w) + "." + std::to_string(::getpid());
+          const std::string tag = stem + ".w" + std::to_string(w);
           // Blender writes a lossless PNG; the camera's imperfections and the file format are ours.
           const fs::path rgb_tmp = tmp / (tag + ".png"), depth_tmp = tmp / (tag + ".depth.exr"), index_tmp = tmp / (tag + ".index.exr");
           if (!worker.running()) {
@@ -392,7 +395,8 @@ GenerateReport generateDataset(const GenerateOptions& o) {
   for (const fs::path& dir : touched_scenes) {
     if (!fs::is_directory(dir)) continue;
     std::error_code ec;
-    fs::remove_all(dir / "canomap" / "tmp", ec);
+    fs::remove_all(dir / "canomap" / "tmp" / processTag(), ec);
+    fs::remove(dir / "canomap" / "tmp", ec);  // only once empty: another shard may still be rendering
     assembleScene(dir, models);
   }
   report.wall_s = seconds(t_start);

@@ -15,6 +15,9 @@ void writeFileAtomic(const std::filesystem::path& path, const std::string& conte
 // (host name, PID, a random part), so that shards on several machines can share a folder.
 std::filesystem::path temporaryPathFor(const std::filesystem::path& path);
 
+// "<host>-<pid>": names what belongs to this process in a folder other processes share.
+const std::string& processTag();
+
 // Reads a whole file; throws InputError naming it when it cannot be read.
 std::string readFile(const std::filesystem::path& path);
 
