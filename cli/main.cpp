@@ -190,6 +190,8 @@ int main(int argc, char** argv) {
   train->add_option("--scale-min", tr.scale_min, "Whole-image samples: smallest scale factor (log-uniform up to --scale-max)")->check(CLI::Range(0.05, 1.0))->capture_default_str();
   train->add_option("--scale-max", tr.scale_max, "Whole-image samples: largest scale factor")->check(CLI::Range(1.0, 4.0))->capture_default_str();
   train->add_option("--crop-probability", tr.crop_probability, "Share of samples that are instance crops (0: none; inference then runs one pass)")->check(CLI::Range(0.0, 1.0))->capture_default_str();
+  train->add_flag("!--no-instance-mask", tr.instance_mask, "No mask head of a crop's own instance (inference's crop masks are then all of the object's pixels near the peak)");
+  train->add_option("--weight-instance", tr.weight_instance, "Weight of the instance mask loss")->check(CLI::NonNegativeNumber)->capture_default_str();
   train->add_flag("!--no-camera-augment", tr.camera_augment, "No exposure, gamma, white balance, JPEG or low-light augmentation");
   train->add_option("--low-light-probability", tr.low_light_probability, "Share of frames first seen as a darker capture of themselves (light x1/128..x1/4, with the camera's noise)")->check(CLI::Range(0.0, 1.0))->capture_default_str();
   train->add_option("--stop-after", tr.stop_after, "Stop (with a checkpoint) after this many steps of this invocation: training in slices")->check(CLI::PositiveNumber);
@@ -222,6 +224,8 @@ int main(int argc, char** argv) {
         ->check(CLI::NonNegativeNumber)->capture_default_str();
     c->add_option("--centre-threshold", p.centre_threshold, "Instance centre heatmap threshold")->check(CLI::Range(0.01, 0.99))->capture_default_str();
     c->add_flag("!--no-crops", p.instance_crops, "Models trained on instance crops: decode every instance from the whole image's maps, without the second pass on its crop");
+    c->add_flag("!--no-instance-masks", p.instance_masks,
+                "Models with an instance mask head: a crop's mask is all of its object's pixels near the crop's peak, not the centred instance's as the head gives them");
     c->add_option("--crop-extent", p.crop_extent, "Instance crops: the box's longer side as a fraction of the input (0: the middle of the model's training range)")
         ->check(CLI::Range(0.0, 1.0))->capture_default_str();
     c->add_option("--box-refinements", p.box_refinements, "Instance crops: crop again around the box of the mask a crop gave, up to this many times")

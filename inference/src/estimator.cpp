@@ -382,11 +382,19 @@ InstanceResult decodeView(const InstanceView& view, int width, int height, const
   }
   const int step = samplingStep(t, o);
   std::vector<float> logits(size_t(C) + 1);
+  // A model with an instance mask head says which of the object's pixels are the centred
+  // instance's: a touching instance of the same object, one segment in the classes, is left out.
+  const int instance_channel = o.instance_masks ? maps.instanceChannel() : -1;
   cv::Mat1b object(v1 - v0 + 1, u1 - u0 + 1, uint8_t(0));
   for (int v = v0; v <= v1; ++v)
     for (int u = u0; u <= u1; ++u) {
       maps.sample(u, v, 0, C + 1, logits.data());
       if (std::max_element(logits.begin(), logits.end()) - logits.begin() != box.object + 1) continue;
+      if (instance_channel >= 0) {
+        float own_logit = 0;
+        maps.sample(u, v, instance_channel, 1, &own_logit);
+        if (own_logit < 0) continue;
+      }
       if (peaks.size() > 1 && nearestPeak(peaks, u, v) != own) continue;
       object(v - v0, u - u0) = 1;
     }

@@ -83,7 +83,7 @@ std::vector<float> networkInput(const cv::Mat& bgr, const ModelFile& model, cons
 
 OutputMaps::OutputMaps(std::vector<float> maps, const ModelFile& m, const InputTransform& t)
     : maps_(std::move(maps)), C_(m.objectCount()), D_(m.embedding_dim), w_(m.input_width / 4), h_(m.input_height / 4), W_(m.input_width),
-      H_(m.input_height), t_(t) {
+      H_(m.input_height), instance_(m.instance_mask), t_(t) {
   if (maps_.size() != size_t(m.outputChannels()) * w_ * h_) throw Error("network output of unexpected size");
 }
 

@@ -52,6 +52,8 @@ class OutputMaps {
   int embeddingChannel() const { return C_ + 1; }
   int centreChannel(int object) const { return C_ + 1 + D_ + object; }
   int sizeChannel() const { return C_ + 1 + D_ + C_; }
+  // The crop's own instance (the model's instance mask head); -1 when the model has none.
+  int instanceChannel() const { return instance_ ? C_ + 1 + D_ + C_ + 2 : -1; }
   const InputTransform& transform() const { return t_; }
   int inputWidth() const { return W_; }
   int inputHeight() const { return H_; }
@@ -59,6 +61,7 @@ class OutputMaps {
  private:
   std::vector<float> maps_;
   int C_, D_, w_, h_, W_, H_;
+  bool instance_ = false;
   InputTransform t_;
 };
 

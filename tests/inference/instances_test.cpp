@@ -186,6 +186,36 @@ TEST(Instances, ACropsMaskKeepsThePiecesThatReachIntoTheBox) {
   EXPECT_EQ(left, 0);
 }
 
+TEST(Instances, TheInstanceMaskHeadLeavesOutATouchingInstanceOfTheSameObject) {
+  ModelFile model = tinyModel();
+  model.instance_mask = true;  // channel 7: the crop's own instance
+  const int width = 256, height = 192;
+  Maps m;
+  m.v.resize(size_t(8 * 16 * 12), -4.f);
+  m.blob(4, 11, 3, 8, 3.f);  // the centred instance, its peak at the crop's centre ...
+  for (int j = 3; j <= 8; ++j)
+    for (int i = 12; i <= 15; ++i) m.at(1, j, i) = 5.f;  // ... and a touching one of the same object, no peak of its own
+  for (int j = 3; j <= 8; ++j)
+    for (int i = 4; i <= 11; ++i) m.at(7, j, i) = 4.f;  // the head: only the first is the centred instance
+  const InstanceView view{{0, 100, 80, 16, 12}, OutputMaps(m.v, model, cropView(100, 80, 16, 12, 0.5, 64, 48))};
+  const InputTransform& t = view.maps.transform();
+  auto pixelsRightOf = [&](const InstanceResult& inst, double u_min) {
+    int n = 0;
+    for (int v = 0; v < height; ++v)
+      for (int u = 0; u < width; ++u) n += inst.mask[size_t(v) * width + u] && u > u_min;
+    return n;
+  };
+  PoseOptions o;
+  const InstanceResult own = decodeView(view, width, height, o);
+  ASSERT_EQ(own.mask.size(), size_t(width) * height);
+  EXPECT_EQ(pixelsRightOf(own, t.u(47 + 2)), 0) << "the neighbour is left out";
+  const double u0 = t.u(16 - 2), u1 = t.u(47 + 2), v0 = t.v(12 - 2), v1 = t.v(35 + 2);
+  EXPECT_NEAR(own.mask_pixels, (u1 - u0) * (v1 - v0), 0.15 * (u1 - u0) * (v1 - v0));
+  o.instance_masks = false;
+  const InstanceResult both = decodeView(view, width, height, o);
+  EXPECT_GT(pixelsRightOf(both, t.u(47 + 2)), 0.8 * (t.u(63) - t.u(50)) * (v1 - v0)) << "without the head both are one mask";
+}
+
 TEST(Instances, AMasksBoxIsItsPixelsExtentAsCocoBoxesAre) {
   InstanceResult inst;
   inst.object = 0;

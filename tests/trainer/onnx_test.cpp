@@ -10,19 +10,20 @@ namespace canomap::trainer {
 namespace {
 
 // Writes `arch` at W x H, runs it with OpenCV's DNN and returns the largest difference to libtorch.
-double onnxVsLibtorch(const std::string& arch, int W, int H) {
+double onnxVsLibtorch(const std::string& arch, int W, int H, bool instance_mask = false) {
   torch::manual_seed(3);
   ModelConfig config;
   config.arch = arch;
   config.objects = 2;
   config.embedding_dim = 16;
   config.lbo_dims = {32, 32};
+  config.instance_mask = instance_mask;
   CseNet net(config);
   // Non-trivial batch-norm statistics: a few training-mode passes over random images.
   net->train();
   for (int i = 0; i < 3; ++i) net->forward(torch::randn({2, 3, H, W}) * 1.5 + 0.2);
   net->eval();
-  const auto file = test::scratchDir("onnx") / (arch + ".onnx");
+  const auto file = test::scratchDir("onnx") / (arch + (instance_mask ? "-instance" : "") + ".onnx");
   writeOnnx(net, W, H, file.string());
 
   const auto input = torch::randn({1, 3, H, W});
@@ -54,6 +55,12 @@ TEST(Onnx, OpenCvDnnMatchesLibtorchSmall) { EXPECT_LT(onnxVsLibtorch("small", 16
 
 // The ResNet-50 bottlenecks, max pool and FPN; 96 x 72 keeps the test quick and uneven (72 -> 18 -> 9 -> 5 -> 3).
 TEST(Onnx, OpenCvDnnMatchesLibtorchResNet50Fpn) { EXPECT_LT(onnxVsLibtorch("resnet50-fpn", 96, 72), 1e-4); }
+
+// The instance mask head: its coordinate channels (a constant of the graph) and its own trunk.
+TEST(Onnx, OpenCvDnnMatchesLibtorchWithTheInstanceMaskHead) {
+  EXPECT_LT(onnxVsLibtorch("small", 160, 120, true), 1e-4);
+  EXPECT_LT(onnxVsLibtorch("resnet50-fpn", 96, 72, true), 1e-4);
+}
 
 }  // namespace
 }  // namespace canomap::trainer

@@ -297,6 +297,43 @@ TEST(Augmentation, ValidationViewsAnInstanceAsInferencesSecondPassDoes) {
   EXPECT_THROW(makeSample(r, set, a, 7), canomap::Error);
 }
 
+TEST(Augmentation, ACropsInstanceTargetIsItsOwnInstanceNotATouchingOneOfTheSameObject) {
+  const auto dir = test::scratchDir("trainer_crop_instance");
+  TrainingSet set;
+  ImageRecord r = oneSmallInstance(dir, set);  // instance 0: x 150..169, y 100..109
+  std::vector<uint8_t> mask(200 * 150, 0);     // instance 1 of the same object, touching it on the left
+  for (int y = 100; y < 110; ++y)
+    for (int x = 130; x < 150; ++x) mask[size_t(y) * 200 + x] = 1;
+  InstanceLabel touching = r.instances[0];
+  touching.gt_id = 1;
+  touching.bbox[0] = 130;
+  touching.rle = encodeCocoRle(mask, 200, 150);
+  touching.keypoints = {{139.5f, 104.5f, 0}};
+  r.instances.push_back(touching);
+  AugmentOptions a;
+  a.width = 64, a.height = 48, a.dense_points = 0, a.augment = false;
+  a.crop_extent_min = a.crop_extent_max = 0.5;  // scale 1.6 around instance k's box centre
+  for (int k : {0, 1}) {
+    a.crop_instance = k;
+    const Sample s = makeSample(r, set, a, 5);
+    ASSERT_EQ(s.instance.size(), s.segmentation.size());
+    int own = 0, object = 0;
+    for (int y = 0; y < 12; ++y)
+      for (int x = 0; x < 16; ++x) {
+        const size_t c = size_t(y) * 16 + x;
+        const bool centred_cell = x >= 4 && x <= 11 && y >= 4 && y <= 7;  // as in the crop test above
+        EXPECT_EQ(s.instance[c], centred_cell ? 1.f : 0.f) << "instance " << k << ", cell " << x << "," << y;
+        own += s.instance[c] > 0, object += s.segmentation[c] == 1;
+      }
+    EXPECT_EQ(own, 32);
+    EXPECT_EQ(object, 32 + 4 * 4) << "the neighbour's cells in view (16 input px = 4 cells wide) are the object's, not the instance's";
+  }
+  a.crop_instance = -1;
+  EXPECT_TRUE(makeSample(r, set, a, 5).instance.empty()) << "a whole-image sample trains no instance mask";
+  a.augment = true, a.crop_probability = 1, a.crop_jitter = 0, a.flip_probability = 0;
+  EXPECT_EQ(makeSample(r, set, a, 5).instance.size(), size_t(16 * 12)) << "an augmented crop does";
+}
+
 TEST(Augmentation, AFarCropSeesFewerPixelsOfTheSameInstance) {
   const auto dir = test::scratchDir("trainer_far_crop");
   TrainingSet set;

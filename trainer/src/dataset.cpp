@@ -332,14 +332,16 @@ Sample makeSample(const ImageRecord& r, const TrainingSet& set, const AugmentOpt
   ViewTransform view = fitView(bgr.cols, bgr.rows, o.width, o.height);
   bool points = true;  // the sample carries correspondence points (the embedding loss)
   double far_factor = 1;  // > 1: the image is first reduced this many times (a far crop)
+  int focus = -1;         // the instance a crop centres
   if (o.augment) {
     std::vector<const InstanceLabel*> focusable;
     for (const auto& inst : r.instances)
       if (croppable(inst)) focusable.push_back(&inst);
     if (!focusable.empty() && uniform(0, 1) < o.crop_probability) {
-      const InstanceLabel& focus = *focusable[size_t(rng() % focusable.size())];
+      const InstanceLabel& focused = *focusable[size_t(rng() % focusable.size())];
+      focus = int(&focused - r.instances.data());
       const double dx = uniform(-o.crop_jitter, o.crop_jitter), dy = uniform(-o.crop_jitter, o.crop_jitter);
-      view = instanceCrop(focus, dx, dy, uniform(o.crop_extent_min, o.crop_extent_max), o.width, o.height);
+      view = instanceCrop(focused, dx, dy, uniform(o.crop_extent_min, o.crop_extent_max), o.width, o.height);
       // A far object's crop: the instance seen with 1/k of its pixels, then enlarged k times more.
       if (uniform(0, 1) < o.far_crop_probability) far_factor = std::exp(uniform(0.0, std::log(o.far_crop_max)));
     } else {
@@ -354,6 +356,7 @@ Sample makeSample(const ImageRecord& r, const TrainingSet& set, const AugmentOpt
   } else if (o.crop_instance >= 0) {
     if (size_t(o.crop_instance) >= r.instances.size())
       throw Error("makeSample: instance " + std::to_string(o.crop_instance) + " of " + r.image.string() + ", which has " + std::to_string(r.instances.size()));
+    focus = o.crop_instance;
     view = instanceCrop(r.instances[size_t(o.crop_instance)], 0, 0, 0.5 * (o.crop_extent_min + o.crop_extent_max), o.width, o.height);
   }
   const double s = view.scale, tx = view.tx, ty = view.ty;
@@ -447,6 +450,10 @@ Sample makeSample(const ImageRecord& r, const TrainingSet& set, const AugmentOpt
     for (int x = 0; x < w4; ++x) {
       const uint16_t l = cellLabel(x, y);
       if (l) out.segmentation[size_t(y) * w4 + x] = r.instances[l - 1].ignore ? kIgnoreLabel : r.instances[l - 1].object + 1;
+      if (focus >= 0) {
+        if (out.instance.empty()) out.instance.assign(size_t(w4) * h4, 0.f);
+        out.instance[size_t(y) * w4 + x] = l == focus + 1 ? 1.f : 0.f;
+      }
     }
   for (size_t i = 0; i < r.instances.size(); ++i) {
     const InstanceLabel& inst = r.instances[i];

@@ -143,6 +143,9 @@ struct Sample {
   std::vector<float> centre;       // [C, H/4, W/4] Gaussian peaks at box centres
   std::vector<float> size;         // [2, H/4, W/4] box (w, h) / input size at the peak cells
   std::vector<float> size_weight;  // [H/4, W/4] 1 at the peak cells
+  // Crop samples: [H/4, W/4] 1 at the cells of the instance the crop centres, 0 elsewhere (other
+  // instances of its object too). Empty for whole-image samples, which train no instance mask.
+  std::vector<float> instance;
   std::vector<LabelPoint> points;  // in input pixels
   std::vector<int> point_object;
   bool flipped = false;

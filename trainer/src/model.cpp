@@ -6,6 +6,8 @@ namespace nn = torch::nn;
 
 namespace {
 
+constexpr int kInstanceHeadWidth = 32;
+
 struct ConvBnReluImpl : nn::Module {
   nn::Conv2d conv{nullptr};
   nn::BatchNorm2d bn{nullptr};
@@ -132,8 +134,10 @@ CseNetImpl::CseNetImpl(const ModelConfig& config) : config_(config) {
   }
   // The pyramid's last 3x3 layer is the shared head trunk for `small` (one 3x3 layer at stride 4
   // is most of its cost); the wider resnet50-fpn gets a trunk of its own.
-  if (config.arch == "small") head_ = register_module("head", nn::Sequential(nn::Identity(), nn::Conv2d(nn::Conv2dOptions(width, config.outputChannels(), 1))));
-  else head_ = register_module("head", nn::Sequential(convBnRelu(width, width), nn::Conv2d(nn::Conv2dOptions(width, config.outputChannels(), 1))));
+  if (config.arch == "small") head_ = register_module("head", nn::Sequential(nn::Identity(), nn::Conv2d(nn::Conv2dOptions(width, config.outputChannels() - (config.instance_mask ? 1 : 0), 1))));
+  else head_ = register_module("head", nn::Sequential(convBnRelu(width, width), nn::Conv2d(nn::Conv2dOptions(width, config.outputChannels() - (config.instance_mask ? 1 : 0), 1))));
+  if (config.instance_mask)
+    instance_head_ = register_module("instance_head", nn::Sequential(convBnRelu(width + 2, kInstanceHeadWidth), nn::Conv2d(nn::Conv2dOptions(kInstanceHeadWidth, 1, 1))));
   {
     // CenterNet's prior: centre logits start at -2.19 (p = 0.1), or the focal loss of thousands of
     // empty cells swamps every other loss for the first hundreds of steps.
@@ -153,13 +157,26 @@ torch::Tensor CseNetImpl::forward(torch::Tensor image) {
   torch::Tensor features;
   if (config_.arch == "small") features = std::static_pointer_cast<SmallBackboneImpl>(backbone_)->forward(image);
   else features = std::static_pointer_cast<ResNet50FpnImpl>(backbone_)->forward(image);
-  return head_->forward(features);
+  const torch::Tensor maps = head_->forward(features);
+  if (!config_.instance_mask) return maps;
+  const torch::Tensor coords = cellCoordinates(features.size(2), features.size(3), features.options()).expand({features.size(0), 2, -1, -1});
+  return torch::cat({maps, instance_head_->forward(torch::cat({features, coords}, 1))}, 1);
 }
 
 NetOutput CseNetImpl::split(const torch::Tensor& packed) const {
   const int C = config_.objects, D = config_.embedding_dim;
-  auto parts = packed.split_with_sizes({C + 1, D, C, 2}, 1);
-  return {parts[0], parts[1], parts[2], parts[3]};
+  std::vector<int64_t> sizes{C + 1, D, C, 2};
+  if (config_.instance_mask) sizes.push_back(1);
+  auto parts = packed.split_with_sizes(sizes, 1);
+  NetOutput out{parts[0], parts[1], parts[2], parts[3], {}};
+  if (config_.instance_mask) out.instance = parts[4];
+  return out;
+}
+
+torch::Tensor cellCoordinates(int64_t h, int64_t w, const torch::TensorOptions& options) {
+  const auto axis = [&](int64_t n) { return n > 1 ? torch::linspace(-1, 1, n, options.dtype(torch::kFloat)) : torch::zeros({n}, options.dtype(torch::kFloat)); };
+  const auto x = axis(w).view({1, 1, 1, w}).expand({1, 1, h, w}), y = axis(h).view({1, 1, h, 1}).expand({1, 1, h, w});
+  return torch::cat({x, y}, 1);
 }
 
 torch::Tensor CseNetImpl::vertexEmbeddings(int object, const torch::Tensor& phi_all, const std::vector<int64_t>& rows) const {
@@ -268,6 +285,12 @@ class OnnxGraph {
     a->set_name(name);
     a->set_type(onnx::AttributeProto::INTS);
     for (int64_t x : ints) a->add_ints(x);
+  }
+  void attributeInt(const std::string& name, int64_t v) {
+    auto* a = last_->add_attribute();
+    a->set_name(name);
+    a->set_type(onnx::AttributeProto::INT);
+    a->set_i(v);
   }
   void attributeString(const std::string& name, const std::string& s) {
     auto* a = last_->add_attribute();
@@ -384,11 +407,23 @@ void writeOnnx(CseNet& net, int W, int H, const std::string& path) {
     };
     const std::string c4 = layer(x, bb->layer1), c8 = layer(c4, bb->layer2), c16 = layer(c8, bb->layer3), c32 = layer(c16, bb->layer4);
     features = topDownOnnx(g, c4, c8, c16, c32, bb->l4, bb->l8, bb->l16, bb->l32, bb->smooth, 256, sizes);
-    features = convBnRelu(g, features, net->head()->ptr(0));  // resnet50-fpn's head trunk
   }
+  const std::string pyramid = features;  // what the instance head sees
+  if (net->config().arch != "small") features = convBnRelu(g, features, net->head()->ptr(0));  // resnet50-fpn's head trunk
   auto last = net->head()[1]->as<nn::Conv2d>();
-  g.node("Conv", {features, g.constant(last->weight), g.constant(last->bias)}, "maps");
+  const bool instance = net->config().instance_mask;
+  const std::string maps = g.node("Conv", {features, g.constant(last->weight), g.constant(last->bias)}, instance ? "" : "maps");
   g.attribute("kernel_shape", std::vector<int64_t>{1, 1});
+  if (instance) {
+    const std::string with_coords = g.node("Concat", {pyramid, g.constant(cellCoordinates(h4, w4))});
+    g.attributeInt("axis", 1);
+    const std::string trunk = convBnRelu(g, with_coords, net->instanceHead()->ptr(0));
+    auto logit = net->instanceHead()[1]->as<nn::Conv2d>();
+    const std::string mask = g.node("Conv", {trunk, g.constant(logit->weight), g.constant(logit->bias)});
+    g.attribute("kernel_shape", std::vector<int64_t>{1, 1});
+    g.node("Concat", {maps, mask}, "maps");
+    g.attributeInt("axis", 1);
+  }
   g.output("maps", {1, net->config().outputChannels(), h4, w4});
   g.save(path);
 }

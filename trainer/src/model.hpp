@@ -16,7 +16,12 @@ struct ModelConfig {
   int objects = 1;
   int embedding_dim = 16;
   std::vector<int> lbo_dims;   // K per object
-  int outputChannels() const { return (objects + 1) + embedding_dim + objects + 2; }
+  // A crop's own instance (Mask R-CNN's per-RoI mask): one more logit channel, "this cell belongs
+  // to the instance the crop is centred on", from a head of its own that also sees the cells'
+  // coordinates. The segmentation head classes pixels by object only, so two touching instances
+  // of one object are one mask there.
+  bool instance_mask = false;
+  int outputChannels() const { return (objects + 1) + embedding_dim + objects + 2 + (instance_mask ? 1 : 0); }
 };
 
 struct NetOutput {
@@ -24,6 +29,7 @@ struct NetOutput {
   torch::Tensor embedding;     // [B, D, h, w] raw (normalize after sampling)
   torch::Tensor centre;        // [B, C, h, w] logits
   torch::Tensor size;          // [B, 2, h, w] box (w, h) / input size
+  torch::Tensor instance;      // [B, 1, h, w] logits of the centred instance (undefined without instance_mask)
 };
 
 class CseNetImpl : public torch::nn::Module {
@@ -38,11 +44,13 @@ class CseNetImpl : public torch::nn::Module {
   const ModelConfig& config() const { return config_; }
   torch::nn::Module& backbone() { return *backbone_; }
   torch::nn::Sequential& head() { return head_; }
+  torch::nn::Sequential& instanceHead() { return instance_head_; }
 
  private:
   ModelConfig config_;
   std::shared_ptr<torch::nn::Module> backbone_;
   torch::nn::Sequential head_{nullptr};
+  torch::nn::Sequential instance_head_{nullptr};  // on the features and 2 coordinate channels
   std::vector<torch::Tensor> vertex_maps_;  // A per object, [K, D]
 };
 TORCH_MODULE(CseNet);
@@ -56,6 +64,9 @@ torch::Tensor softEmbeddingLoss(const torch::Tensor& e, const torch::Tensor& E, 
 torch::Tensor centreFocalLoss(const torch::Tensor& logits, const torch::Tensor& target);
 // Bilinear samples of a [B, D, h, w] map at input-pixel points (x, y) [P, 2] of images batch_index [P]
 // (grouped by image in batch order): [P, D].
+// The instance head's coordinate channels for maps of h x w cells: x and y of each cell centre,
+// -1 at the left/top edge to 1 at the right/bottom, [1, 2, h, w].
+torch::Tensor cellCoordinates(int64_t h, int64_t w, const torch::TensorOptions& options = {});
 torch::Tensor samplePoints(const torch::Tensor& map, const torch::Tensor& batch_index, const torch::Tensor& xy, int input_width, int input_height);
 
 }  // namespace canomap::trainer

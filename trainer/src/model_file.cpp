@@ -33,6 +33,7 @@ trainer::ModelConfig networkConfig(const ModelFile& m) {
   trainer::ModelConfig mc;
   mc.arch = m.arch;
   mc.embedding_dim = m.embedding_dim;
+  mc.instance_mask = m.instance_mask;
   mc.objects = m.objectCount();
   for (const json& o : m.config.at("objects")) mc.lbo_dims.push_back(o.at("lbo").get<int>());
   return mc;
@@ -74,6 +75,7 @@ ModelFile modelFromArrays(const fs::path& file, const ArrayReader& read) {
     m.input_width = m.config.at("input").at(0).get<int>();
     m.input_height = m.config.at("input").at(1).get<int>();
     m.embedding_dim = m.config.at("embedding_dim").get<int>();
+    m.instance_mask = m.config.value("instance_mask", false);
     if (m.config.contains("augment") && m.config["augment"].value("crop_probability", 0.0) > 0) {
       const json& extent = m.config["augment"].at("crop_extent");
       m.crop_extent = (extent.at(0).get<double>() + extent.at(1).get<double>()) / 2;

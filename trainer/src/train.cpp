@@ -38,13 +38,14 @@ namespace {
 
 struct Batch {
   torch::Tensor images, segmentation, centre, size, size_weight;
+  torch::Tensor instance, instance_weight;  // [B, h, w] centred-instance targets, [B] 1 for crop samples
   torch::Tensor point_batch, point_xy, point_vertex, point_object;
   int64_t step = 0;
 };
 
 Batch toDevice(Batch b, const torch::Device& device) {
   if (device.is_cpu()) return b;
-  for (torch::Tensor* t : {&b.images, &b.segmentation, &b.centre, &b.size, &b.size_weight, &b.point_batch, &b.point_xy, &b.point_vertex, &b.point_object})
+  for (torch::Tensor* t : {&b.images, &b.segmentation, &b.centre, &b.size, &b.size_weight, &b.instance, &b.instance_weight, &b.point_batch, &b.point_xy, &b.point_vertex, &b.point_object})
     *t = t->to(device);
   return b;
 }
@@ -57,6 +58,8 @@ Batch collate(const std::vector<Sample>& samples, int W, int H, int C) {
   b.centre = torch::empty({B, C, h4, w4});
   b.size = torch::empty({B, 2, h4, w4});
   b.size_weight = torch::empty({B, h4, w4});
+  b.instance = torch::zeros({B, h4, w4});
+  b.instance_weight = torch::zeros({B});
   std::vector<int64_t> pb, pv, po;
   std::vector<float> pxy;
   for (int64_t i = 0; i < B; ++i) {
@@ -66,6 +69,10 @@ Batch collate(const std::vector<Sample>& samples, int W, int H, int C) {
     std::memcpy(b.centre[i].data_ptr<float>(), s.centre.data(), s.centre.size() * sizeof(float));
     std::memcpy(b.size[i].data_ptr<float>(), s.size.data(), s.size.size() * sizeof(float));
     std::memcpy(b.size_weight[i].data_ptr<float>(), s.size_weight.data(), s.size_weight.size() * sizeof(float));
+    if (!s.instance.empty()) {
+      std::memcpy(b.instance[i].data_ptr<float>(), s.instance.data(), s.instance.size() * sizeof(float));
+      b.instance_weight[i] = 1.f;
+    }
     for (size_t k = 0; k < s.points.size(); ++k) {
       pb.push_back(i);
       pxy.push_back(s.points[k].x);
@@ -91,6 +98,8 @@ Batch sliceBatch(const Batch& b, int64_t lo, int64_t hi) {
   out.centre = b.centre.slice(0, lo, hi);
   out.size = b.size.slice(0, lo, hi);
   out.size_weight = b.size_weight.slice(0, lo, hi);
+  out.instance = b.instance.slice(0, lo, hi);
+  out.instance_weight = b.instance_weight.slice(0, lo, hi);
   const auto* image_of = b.point_batch.data_ptr<int64_t>();
   const int64_t P = b.point_batch.size(0);
   const int64_t first = std::lower_bound(image_of, image_of + P, lo) - image_of, last = std::lower_bound(image_of, image_of + P, hi) - image_of;
@@ -183,7 +192,7 @@ class Loader {
 };
 
 struct Losses {
-  torch::Tensor total, embedding, segmentation, centre, size;
+  torch::Tensor total, embedding, segmentation, centre, size, instance;
 };
 
 // Geodesic distances [P, columns] (metres) from the ground-truth vertices to the vertices
@@ -227,6 +236,14 @@ Losses computeLosses(CseNet& net, const Batch& b, const TrainingSet& set, const 
   l.size = (torch::abs(out.size - b.size) * w).sum() / w.sum().clamp_min(1.0);
   const torch::Device device = b.images.device();
   l.embedding = torch::zeros({}, device);
+  l.instance = torch::zeros({}, device);
+  if (out.instance.defined()) {
+    // Per crop sample, the mean over its cells; whole-image samples have no centred instance.
+    const auto per_cell = torch::nn::functional::binary_cross_entropy_with_logits(
+        out.instance.squeeze(1), b.instance, torch::nn::functional::BinaryCrossEntropyWithLogitsFuncOptions().reduction(torch::kNone));
+    const auto w_img = b.instance_weight;
+    l.instance = (per_cell.mean({1, 2}) * w_img).sum() / w_img.sum().clamp_min(1.0);
+  }
   if (b.point_xy.size(0) > 0) {
     const auto e_all = samplePoints(out.embedding, b.point_batch, b.point_xy, o.input_width, o.input_height);
     const auto e_unit = e_all / e_all.norm(2, 1, true).clamp_min(1e-6);
@@ -245,12 +262,14 @@ Losses computeLosses(CseNet& net, const Batch& b, const TrainingSet& set, const 
     }
     l.embedding = sum / double(std::max<int64_t>(1, counted));
   }
-  l.total = o.weight_embedding * l.embedding + o.weight_segmentation * l.segmentation + o.weight_centre * l.centre + o.weight_size * l.size;
+  l.total = o.weight_embedding * l.embedding + o.weight_segmentation * l.segmentation + o.weight_centre * l.centre + o.weight_size * l.size +
+            o.weight_instance * l.instance;
   return l;
 }
 
 struct ValidationResult {
   double mask_iou = 0, median = 0, mean = 0, under5 = 0, under10 = 0, gps = 0;
+  double instance_iou = -1;  // the crops' own-instance masks (the instance head and the object's class) against the centred instance; -1: no head
   // Up to the mirror symmetry: the error to the nearer of the true vertex and its mirror image
   // (objects with a symmetry plane; -1 when none has one). A median far below `median` means
   // the errors are mostly left-right confusions.
@@ -311,7 +330,7 @@ ValidationResult validate(CseNet& net, const TrainingSet& set, const std::vector
   aug.crop_extent_min = o.crop_extent_min, aug.crop_extent_max = o.crop_extent_max;
   std::vector<torch::Tensor> E;
   for (size_t obj = 0; obj < set.objects.size(); ++obj) E.push_back(net->vertexEmbeddings(int(obj), phi[obj]));
-  double inter = 0, uni = 0;
+  double inter = 0, uni = 0, instance_inter = 0, instance_uni = 0;
   ValidationResult r;
   std::vector<std::vector<float>> colours;  // vertex colours, made for the first overlay row
   std::vector<double> errors;  // geodesic error / diameter
@@ -340,6 +359,12 @@ ValidationResult validate(CseNet& net, const TrainingSet& set, const std::vector
     const auto pred_fg = pred_class.ne(0) & scored, gt_fg = b.segmentation.gt(0);
     inter += (pred_fg & gt_fg).sum().item<double>();
     uni += (pred_fg | gt_fg).sum().item<double>();
+    if (out.instance.defined()) {
+      const auto has = b.instance_weight.gt(0).view({-1, 1, 1});
+      const auto pred_own = pred_fg & out.instance.squeeze(1).gt(0) & has, gt_own = b.instance.gt(0.5) & has;
+      instance_inter += (pred_own & gt_own).sum().item<double>();
+      instance_uni += (pred_own | gt_own).sum().item<double>();
+    }
     for (size_t k = 0; rows && start + k < overlays && k < samples.size(); ++k) {
       if (colours.empty())
         for (const auto& obj : set.objects) colours.push_back(vertexColours(*obj));
@@ -367,6 +392,7 @@ ValidationResult validate(CseNet& net, const TrainingSet& set, const std::vector
   }
   net->train();
   r.mask_iou = uni > 0 ? inter / uni : 0;
+  if (instance_uni > 0) r.instance_iou = instance_inter / instance_uni;
   r.points = int64_t(errors.size());
   if (!errors.empty()) {
     std::sort(errors.begin(), errors.end());
@@ -399,6 +425,10 @@ json configJson(const TrainOptions& o, const TrainingSet& set) {
           {"objects", objects}, {"datasets", datasets}};
   // Recorded only when on, so that runs started before the option existed still --resume.
   if (o.camera_augment && o.low_light_probability > 0) config["augment"]["low_light"] = o.low_light_probability;
+  if (o.instance_mask && o.crop_probability > 0) {
+    config["instance_mask"] = true;
+    config["weights"]["instance"] = o.weight_instance;
+  }
   return config;
 }
 
@@ -428,8 +458,8 @@ void saveCheckpoint(const fs::path& run, CseNet& net, torch::optim::AdamW& opt, 
 
 // metrics.csv: a line per training step (the training columns) and one per validation (the
 // validation columns), each padded with empty fields to the whole header.
-constexpr std::string_view kTrainingColumns = "step,loss,loss_embedding,loss_segmentation,loss_centre,loss_size,lr,images_per_s";
-constexpr std::string_view kValidationColumns = "val_mask_iou,val_median_ge,val_mean_ge,val_under_5,val_under_10,val_gps,val_median_ge_mirror";
+constexpr std::string_view kTrainingColumns = "step,loss,loss_embedding,loss_segmentation,loss_centre,loss_size,loss_instance,lr,images_per_s";
+constexpr std::string_view kValidationColumns = "val_mask_iou,val_median_ge,val_mean_ge,val_under_5,val_under_10,val_gps,val_median_ge_mirror,val_instance_iou";
 std::string emptyFields(std::string_view columns) { return std::string(size_t(std::count(columns.begin(), columns.end(), ',')) + 1, ','); }
 
 // A run interrupted between checkpoints logged steps that its resumption repeats: keep the
@@ -480,9 +510,9 @@ void drawCurves(const fs::path& run) {
       if (curves.count(n)) v.push_back(curves[n]);
     return v;
   };
-  plotCurves(run / "curves.png", {{"training losses", pick({"loss", "loss_embedding", "loss_segmentation", "loss_centre", "loss_size"})},
+  plotCurves(run / "curves.png", {{"training losses", pick({"loss", "loss_embedding", "loss_segmentation", "loss_centre", "loss_size", "loss_instance"})},
                                   {"validation: geodesic error / diameter, and fractions under 5% and 10% of it", pick({"val_median_ge", "val_mean_ge", "val_median_ge_mirror", "val_under_5", "val_under_10"})},
-                                  {"validation: mask IoU and GPS (kappa = 0.15 diameter)", pick({"val_mask_iou", "val_gps"})}});
+                                  {"validation: mask IoU and GPS (kappa = 0.15 diameter)", pick({"val_mask_iou", "val_instance_iou", "val_gps"})}});
 }
 
 }  // namespace
@@ -542,6 +572,7 @@ TrainReport trainModel(const TrainOptions& o) {
   mc.arch = o.config;
   mc.objects = int(set.objects.size());
   mc.embedding_dim = o.embedding_dim;
+  mc.instance_mask = o.instance_mask && o.crop_probability > 0;
   for (const auto& obj : set.objects) mc.lbo_dims.push_back(obj->K);
   CseNet net(mc);
   net->to(device);
@@ -625,14 +656,18 @@ TrainReport trainModel(const TrainOptions& o) {
     writeNpy(o.run_dir / "val_correspondences.npy", DType::Int32, {int64_t(v.correspondences.size() / 3), 3}, v.correspondences.data());
     metrics << at_step << emptyFields(kTrainingColumns) << v.mask_iou << "," << v.median << "," << v.mean << "," << v.under5 << "," << v.under10 << "," << v.gps << ",";
     if (v.median_mirror >= 0) metrics << v.median_mirror;
+    metrics << ",";
+    if (v.instance_iou >= 0) metrics << v.instance_iou;
     metrics << "\n";
     metrics.flush();
     report.val_mask_iou = v.mask_iou, report.val_median_geodesic_error = v.median, report.val_under_5 = v.under5, report.val_under_10 = v.under10, report.val_gps = v.gps;
     char mirror[48] = "";
     if (v.median_mirror >= 0) std::snprintf(mirror, sizeof mirror, "; median up to the mirror %.3f", v.median_mirror);
+    char own[48] = "";
+    if (v.instance_iou >= 0) std::snprintf(own, sizeof own, ", own-instance IoU %.3f", v.instance_iou);
     if (!o.quiet)
-      std::fprintf(stderr, "\n  step %lld: loss %.4f, val mask IoU %.3f, geodesic error median %.3f (mean %.3f%s) of the diameter, %.1f%% under 5%%, %.1f%% under 10%%, GPS %.3f (%lld points)\n",
-                   (long long)at_step, smoothed, v.mask_iou, v.median, v.mean, mirror, 100 * v.under5, 100 * v.under10, v.gps, (long long)v.points);
+      std::fprintf(stderr, "\n  step %lld: loss %.4f, val mask IoU %.3f%s, geodesic error median %.3f (mean %.3f%s) of the diameter, %.1f%% under 5%%, %.1f%% under 10%%, GPS %.3f (%lld points)\n",
+                   (long long)at_step, smoothed, v.mask_iou, own, v.median, v.mean, mirror, 100 * v.under5, 100 * v.under10, v.gps, (long long)v.points);
     drawCurves(o.run_dir);
     validated_at = at_step;
   };
@@ -653,7 +688,7 @@ TrainReport trainModel(const TrainOptions& o) {
       (parts[size_t(r)].total / double(replicas)).backward();
     });
     Losses l;
-    for (torch::Tensor Losses::*term : {&Losses::total, &Losses::embedding, &Losses::segmentation, &Losses::centre, &Losses::size}) {
+    for (torch::Tensor Losses::*term : {&Losses::total, &Losses::embedding, &Losses::segmentation, &Losses::centre, &Losses::size, &Losses::instance}) {
       torch::Tensor sum = parts[0].*term;
       for (int r = 1; r < replicas; ++r) sum = sum + parts[size_t(r)].*term;
       l.*term = sum.detach() / double(replicas);  // the mean of the parts' losses
@@ -666,7 +701,7 @@ TrainReport trainModel(const TrainOptions& o) {
     report.final_loss = loss;
     const double ips = images / std::max(1e-9, elapsed() - side_seconds);
     metrics << step + 1 << "," << loss << "," << l.embedding.item<double>() << "," << l.segmentation.item<double>() << "," << l.centre.item<double>()
-            << "," << l.size.item<double>() << "," << lr << "," << ips << training_padding << "\n" << std::flush;  // readable while it runs (tail -f)
+            << "," << l.size.item<double>() << "," << l.instance.item<double>() << "," << lr << "," << ips << training_padding << "\n" << std::flush;  // readable while it runs (tail -f)
     bar.advance();
     const bool last = step + 1 == o.steps;
     if (((step + 1) % o.validate_every == 0 || last) && !val_images.empty()) outsideTraining([&] { runValidation(step + 1); });
@@ -694,6 +729,7 @@ void exportModel(const ExportOptions& e) {
   ModelConfig mc;
   mc.arch = config.at("config").get<std::string>();
   mc.embedding_dim = config.at("embedding_dim").get<int>();
+  mc.instance_mask = config.value("instance_mask", false);
   for (const json& o : config.at("objects")) {
     objects.push_back(loadObjectData(o.at("bundle").get<std::string>()));
     if (objects.back()->vertices != o.at("vertices").get<int64_t>())

@@ -36,6 +36,9 @@ struct PoseOptions {
   // Models trained on instance crops: a second network pass on each instance's crop gives its
   // mask and canonical map (false: the whole image's maps only).
   bool instance_crops = true;
+  // Models with an instance mask head: a crop's mask is the pixels of the object that the head
+  // gives to the instance the crop is centred on (false: all of the object's pixels near its peak).
+  bool instance_masks = true;
   // The crop's extent: its box's longer side as a fraction of the input (0: the middle of the
   // range the model was trained on).
   double crop_extent = 0;

@@ -34,11 +34,13 @@ struct ModelFile {
   // Trained on instance crops (config augment.crop_probability > 0): the middle of their extent
   // range, at which inference's second pass views each instance (input_view.hpp). 0: none.
   double crop_extent = 0;
+  // The network has a mask head of a crop's own instance (config instance_mask, trainer/src/model.hpp).
+  bool instance_mask = false;
   std::vector<ModelObject> objects;
   int objectCount() const { return int(objects.size()); }
   // Channels of the network's one output: (C + 1) segmentation logits, D embedding, C centre
-  // logits, 2 box sizes, at stride 4 of the input.
-  int outputChannels() const { return (objectCount() + 1) + embedding_dim + objectCount() + 2; }
+  // logits, 2 box sizes, and with instance_mask 1 centred-instance logit, at stride 4 of the input.
+  int outputChannels() const { return (objectCount() + 1) + embedding_dim + objectCount() + 2 + (instance_mask ? 1 : 0); }
 };
 
 // Reads and checks a model file: the .cmap, or the ONNX file `export --onnx` writes, which

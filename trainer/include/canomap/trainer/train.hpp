@@ -55,6 +55,11 @@ struct TrainOptions {
   // range's middle gives the mask and the canonical map at a scale that does not depend on the
   // object's distance (docs/train.md). 0: no crops, one pass.
   double crop_probability = 0.5, crop_extent_min = 0.45, crop_extent_max = 0.8, crop_jitter = 0.1;
+  // A mask head of the crop's own instance (ModelConfig::instance_mask), trained on the crop
+  // samples with a binary cross-entropy of this weight: inference's crop masks then leave out a
+  // touching instance of the same object. Needs crops.
+  bool instance_mask = true;
+  double weight_instance = 1.0;
   double color_jitter = 0.3, blur_probability = 0.2, noise_sigma = 0.02;
   // The camera's response the renderer does not vary: exposure x0.2..x2 (half of the samples),
   // gamma 0.7..1.4, white balance +-10%, JPEG quality 30..95 (30% of the samples). false: none.
