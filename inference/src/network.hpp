@@ -53,7 +53,7 @@ class OutputMaps {
   int centreChannel(int object) const { return C_ + 1 + D_ + object; }
   int sizeChannel() const { return C_ + 1 + D_ + C_; }
   // The crop's own instance (the model's instance mask head); -1 when the model has none.
-  int instanceChannel() const { return instance_ ? C_ + 1 + D_ + C_ + 2 : -1; }
+  int instanceChannel() const { return instance_ ? sizeChannel() + 2 : -1; }
   const InputTransform& transform() const { return t_; }
   int inputWidth() const { return W_; }
   int inputHeight() const { return H_; }

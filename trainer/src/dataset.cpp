@@ -446,14 +446,12 @@ Sample makeSample(const ImageRecord& r, const TrainingSet& set, const AugmentOpt
   out.centre.assign(size_t(C) * w4 * h4, 0.f);
   out.size.assign(size_t(2) * w4 * h4, 0.f);
   out.size_weight.assign(size_t(w4) * h4, 0.f);
+  if (focus >= 0) out.instance.assign(size_t(w4) * h4, 0.f);
   for (int y = 0; y < h4; ++y)
     for (int x = 0; x < w4; ++x) {
       const uint16_t l = cellLabel(x, y);
       if (l) out.segmentation[size_t(y) * w4 + x] = r.instances[l - 1].ignore ? kIgnoreLabel : r.instances[l - 1].object + 1;
-      if (focus >= 0) {
-        if (out.instance.empty()) out.instance.assign(size_t(w4) * h4, 0.f);
-        out.instance[size_t(y) * w4 + x] = l == focus + 1 ? 1.f : 0.f;
-      }
+      if (focus >= 0 && l == focus + 1) out.instance[size_t(y) * w4 + x] = 1.f;
     }
   for (size_t i = 0; i < r.instances.size(); ++i) {
     const InstanceLabel& inst = r.instances[i];

@@ -134,8 +134,9 @@ CseNetImpl::CseNetImpl(const ModelConfig& config) : config_(config) {
   }
   // The pyramid's last 3x3 layer is the shared head trunk for `small` (one 3x3 layer at stride 4
   // is most of its cost); the wider resnet50-fpn gets a trunk of its own.
-  if (config.arch == "small") head_ = register_module("head", nn::Sequential(nn::Identity(), nn::Conv2d(nn::Conv2dOptions(width, config.outputChannels() - (config.instance_mask ? 1 : 0), 1))));
-  else head_ = register_module("head", nn::Sequential(convBnRelu(width, width), nn::Conv2d(nn::Conv2dOptions(width, config.outputChannels() - (config.instance_mask ? 1 : 0), 1))));
+  const int head_channels = config.outputChannels() - (config.instance_mask ? 1 : 0);  // the instance head gives the last
+  if (config.arch == "small") head_ = register_module("head", nn::Sequential(nn::Identity(), nn::Conv2d(nn::Conv2dOptions(width, head_channels, 1))));
+  else head_ = register_module("head", nn::Sequential(convBnRelu(width, width), nn::Conv2d(nn::Conv2dOptions(width, head_channels, 1))));
   if (config.instance_mask)
     instance_head_ = register_module("instance_head", nn::Sequential(convBnRelu(width + 2, kInstanceHeadWidth), nn::Conv2d(nn::Conv2dOptions(kInstanceHeadWidth, 1, 1))));
   {

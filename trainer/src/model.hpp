@@ -62,11 +62,11 @@ torch::Tensor softEmbeddingLoss(const torch::Tensor& e, const torch::Tensor& E, 
                                 double sigma_g);
 // CenterNet's penalty-reduced focal loss on centre heatmaps (alpha 2, beta 4), normalized by the peaks.
 torch::Tensor centreFocalLoss(const torch::Tensor& logits, const torch::Tensor& target);
-// Bilinear samples of a [B, D, h, w] map at input-pixel points (x, y) [P, 2] of images batch_index [P]
-// (grouped by image in batch order): [P, D].
 // The instance head's coordinate channels for maps of h x w cells: x and y of each cell centre,
 // -1 at the left/top edge to 1 at the right/bottom, [1, 2, h, w].
 torch::Tensor cellCoordinates(int64_t h, int64_t w, const torch::TensorOptions& options = {});
+// Bilinear samples of a [B, D, h, w] map at input-pixel points (x, y) [P, 2] of images batch_index [P]
+// (grouped by image in batch order): [P, D].
 torch::Tensor samplePoints(const torch::Tensor& map, const torch::Tensor& batch_index, const torch::Tensor& xy, int input_width, int input_height);
 
 }  // namespace canomap::trainer

@@ -572,7 +572,7 @@ TrainReport trainModel(const TrainOptions& o) {
   mc.arch = o.config;
   mc.objects = int(set.objects.size());
   mc.embedding_dim = o.embedding_dim;
-  mc.instance_mask = o.instance_mask && o.crop_probability > 0;
+  mc.instance_mask = config.value("instance_mask", false);  // as export reads it
   for (const auto& obj : set.objects) mc.lbo_dims.push_back(obj->K);
   CseNet net(mc);
   net->to(device);
