@@ -1,6 +1,7 @@
 #include "canomap/core/files.hpp"
 
 #include <fcntl.h>
+#include <signal.h>
 #include <openssl/evp.h>
 #include <unistd.h>
 
@@ -18,17 +19,35 @@ namespace canomap {
 
 namespace fs = std::filesystem;
 
+namespace {
+const std::string& hostTag() {
+  static const std::string host = [] {
+    char name[256] = {0};
+    std::string h = ::gethostname(name, sizeof name - 1) == 0 && name[0] ? std::string(name) : std::string("host");
+    for (char& c : h)
+      if (c == '/' || c == ' ') c = '_';
+    return h.substr(0, 64);
+  }();
+  return host;
+}
+}  // namespace
+
 const std::string& processTag() {
   // PIDs alone repeat across hosts writing one shared folder (shards of `generate` on a
   // cluster's NFS or Lustre), hence the host name.
-  static const std::string tag = [] {
-    char name[256] = {0};
-    std::string host = ::gethostname(name, sizeof name - 1) == 0 && name[0] ? std::string(name) : std::string("host");
-    for (char& c : host)
-      if (c == '/' || c == ' ') c = '_';
-    return host.substr(0, 64) + "-" + std::to_string(::getpid());
-  }();
+  static const std::string tag = hostTag() + "-" + std::to_string(::getpid());
   return tag;
+}
+
+bool isDeadProcessTag(const std::string& tag) {
+  const std::string& host = hostTag();
+  if (tag.size() <= host.size() + 1 || tag.compare(0, host.size(), host) != 0 || tag[host.size()] != '-') return false;
+  const std::string pid_text = tag.substr(host.size() + 1);
+  if (pid_text.empty() || pid_text.size() > 9 || pid_text.find_first_not_of("0123456789") != std::string::npos) return false;
+  const pid_t pid = pid_t(std::stol(pid_text));
+  if (pid <= 0 || pid == ::getpid()) return false;
+  // A PID since reused by a live process keeps the folder: only ESRCH says the process is gone.
+  return ::kill(pid, 0) != 0 && errno == ESRCH;
 }
 
 fs::path temporaryPathFor(const fs::path& path) {

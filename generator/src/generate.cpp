@@ -396,6 +396,11 @@ GenerateReport generateDataset(const GenerateOptions& o) {
     if (!fs::is_directory(dir)) continue;
     std::error_code ec;
     fs::remove_all(dir / "canomap" / "tmp" / processTag(), ec);
+    // And what a run on this host that was killed (SIGKILL, a crash) left there.
+    std::vector<fs::path> dead;
+    for (fs::directory_iterator it(dir / "canomap" / "tmp", ec), end; !ec && it != end; it.increment(ec))
+      if (isDeadProcessTag(it->path().filename().string())) dead.push_back(it->path());
+    for (const fs::path& d : dead) fs::remove_all(d, ec);
     fs::remove(dir / "canomap" / "tmp", ec);  // only once empty: another shard may still be rendering
     assembleScene(dir, models);
   }

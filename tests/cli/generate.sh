@@ -83,6 +83,16 @@ wait $p0 || fail "shard 0 in a shared folder failed: $(cat shared0.log)"
 wait $p1 || fail "shard 1 in a shared folder failed: $(cat shared1.log)"
 "$CANOMAP" merge shared -o shared -q
 identical one shared
+# What a killed run on this host left in tmp/ goes on the next run there; another host's stays.
+true & dead=$!; wait $dead
+scene_tmp=shared/train_pbr/000000/canomap/tmp
+mkdir -p "$scene_tmp/$(hostname)-$dead" "$scene_tmp/another-host-$dead"
+touch "$scene_tmp/$(hostname)-$dead/000001.depth.exr"
+"${GEN[@]}" -o shared --workers 1 --resume > shared2.log 2>&1 || fail "a rerun in the shared folder failed: $(cat shared2.log)"
+[ ! -e "$scene_tmp/$(hostname)-$dead" ] || fail "a dead process's tmp folder was left in $scene_tmp"
+[ -d "$scene_tmp/another-host-$dead" ] || fail "another host's tmp folder was removed from $scene_tmp"
+rm -r "$scene_tmp"
+identical one shared
 # A dataset moved elsewhere, merged with a shard made from a copy of the bundle in another place:
 # the bundle is found (by checksum), the result checks, trains and equals the single run.
 mkdir -p moved/deeper elsewhere && cp -r duck elsewhere/duck_copy && mv shard0 moved/deeper/shard0

@@ -1,6 +1,7 @@
 // Atomic writes: temporary names unique per writer, and a file written by many writers at once is
 // always one writer's whole contents.
 #include <gtest/gtest.h>
+#include <sys/wait.h>
 #include <unistd.h>
 
 #include <filesystem>
@@ -47,4 +48,23 @@ TEST(Files, ConcurrentWritersOfOneFileNeverMixTheirContents) {
   int leftovers = 0;
   for (const auto& e : fs::directory_iterator(dir)) leftovers += e.path().filename().string().rfind(".tmp-", 0) == 0;
   EXPECT_EQ(leftovers, 0);
+}
+
+TEST(Files, AProcessTagIsDeadOnlyWhenItsProcessOnThisHostHasExited) {
+  const std::string& mine = processTag();
+  EXPECT_FALSE(isDeadProcessTag(mine));  // this process runs
+  const std::string host = mine.substr(0, mine.rfind('-'));
+  // A child that has exited and been reaped: its PID names no process.
+  const pid_t child = ::fork();
+  ASSERT_GE(child, 0);
+  if (child == 0) ::_exit(0);
+  int status = 0;
+  ASSERT_EQ(::waitpid(child, &status, 0), child);
+  EXPECT_TRUE(isDeadProcessTag(host + "-" + std::to_string(child)));
+  EXPECT_FALSE(isDeadProcessTag(host + "-" + std::to_string(::getppid())));  // the parent runs
+  // Another host's processes cannot be checked from here; names that are not tags are not dead.
+  EXPECT_FALSE(isDeadProcessTag("another-host-" + std::to_string(child)));
+  EXPECT_FALSE(isDeadProcessTag(host + "-"));
+  EXPECT_FALSE(isDeadProcessTag(host + "-12ab"));
+  EXPECT_FALSE(isDeadProcessTag("frame.json"));
 }

@@ -17,6 +17,9 @@ std::filesystem::path temporaryPathFor(const std::filesystem::path& path);
 
 // "<host>-<pid>": names what belongs to this process in a folder other processes share.
 const std::string& processTag();
+// Whether a processTag() names a process of this host that no longer runs (what it left behind
+// is then nobody's). Another host's tag is never stale: its PIDs cannot be checked from here.
+bool isDeadProcessTag(const std::string& tag);
 
 // Reads a whole file; throws InputError naming it when it cannot be read.
 std::string readFile(const std::filesystem::path& path);
