@@ -226,6 +226,8 @@ int main(int argc, char** argv) {
     c->add_flag("!--no-crops", p.instance_crops, "Models trained on instance crops: decode every instance from the whole image's maps, without the second pass on its crop");
     c->add_flag("!--no-instance-masks", p.instance_masks,
                 "Models with an instance mask head: a crop's mask is all of its object's pixels near the crop's peak, not the centred instance's as the head gives them");
+    c->add_option("--instance-threshold", p.instance_threshold, "Models with an instance mask head: the head's probability at which an object pixel is the centred instance's")
+        ->check(CLI::Range(0.01, 0.99))->capture_default_str();
     c->add_option("--crop-extent", p.crop_extent, "Instance crops: the box's longer side as a fraction of the input (0: the middle of the model's training range)")
         ->check(CLI::Range(0.0, 1.0))->capture_default_str();
     c->add_option("--box-refinements", p.box_refinements, "Instance crops: crop again around the box of the mask a crop gave, up to this many times")
@@ -235,6 +237,8 @@ int main(int argc, char** argv) {
         ->check(CLI::Range(0.0, 10.0))->capture_default_str();
     c->add_flag("!--no-leftover-instances", p.leftover_instances,
                 "Instance crops: do not crop what the whole image classes as an object but no instance holds (an instance the centre head missed)");
+    c->add_flag("!--no-support-plane", p.support_plane,
+                "With depth: keep the mask's pixels on the surface the instance stands on (default: the plane around the mask, where it is one, leaves it)");
     c->add_flag("!--no-instance-split", p.split_instances,
                 "With depth: do not split off an instance's mask the piece its pose leaves unexplained (a second, touching instance) as an instance of its own");
     c->add_option("--exposure-target", p.exposure_target,

@@ -2,6 +2,7 @@
 
 #include "canomap/parts/parts.hpp"
 #include "canomap/inference/deformation.hpp"
+#include "canomap/robot/grasp.hpp"
 
 #include <Eigen/Eigenvalues>
 #include <algorithm>
@@ -351,6 +352,43 @@ void redrawMaskFromPose(InstanceResult& inst, const Frame& frame, const ModelObj
   inst.mask_pixels = int(pixels);
 }
 
+bool removeSupportPlane(InstanceResult& inst, const Frame& frame, double tolerance_m, int min_pixels) {
+  const int W = frame.bgr.cols, H = frame.bgr.rows;
+  const InstanceBox box = maskBox(inst, W, H);
+  if (box.w <= 0 || frame.depth_m.width != W || frame.depth_m.height != H) return false;
+  const int x0 = std::max(0, int(std::lround(box.u - box.w))), x1 = std::min(W, int(std::lround(box.u + box.w)) + 1);
+  const int y0 = std::max(0, int(std::lround(box.v - box.h))), y1 = std::min(H, int(std::lround(box.v + box.h)) + 1);
+  PlaneFit plane;
+  try {
+    plane = fitTablePlane(frame.depth_m.pixels, frame.camera, Eigen::Vector3d::Zero(), 1, tolerance_m, 0.2, {x0, y0, x1, y1});
+  } catch (const Error&) {
+    return false;  // no plane holds a fifth of the window: nothing the instance stands on shows
+  }
+  const Eigen::Vector3d n = plane.plane_cam.head<3>();  // towards the camera
+  const double d = plane.plane_cam[3];
+  int64_t on_plane = 0, on_plane_outside = 0, off = 0, in_front = 0;
+  std::vector<size_t> dropped;
+  for (int v = y0; v < y1; ++v)
+    for (int u = x0; u < x1; ++u) {
+      const float z = frame.depth_m.at(u, v);
+      if (!(z > 0) || !std::isfinite(z)) continue;
+      const double s = n.dot(double(z) * frame.camera.rayDirection(u, v)) + d;  // > 0: the camera's side
+      const size_t i = size_t(v) * W + u;
+      const bool mine = inst.mask[i];
+      if (std::abs(s) < tolerance_m) ++on_plane, on_plane_outside += !mine;
+      if (!mine) continue;
+      if (s < tolerance_m) dropped.push_back(i);
+      if (std::abs(s) >= tolerance_m) ++off, in_front += s > 0;
+    }
+  // A face of the object itself (a box seen face on) lies mostly inside the mask, and the rest of
+  // the object lies behind it: neither is what the object stands on.
+  if (dropped.empty() || 3 * on_plane_outside < on_plane || double(in_front) < 0.8 * double(off)) return false;
+  const int64_t left = inst.mask_pixels - int64_t(dropped.size());
+  if (left < std::max<int64_t>(min_pixels, inst.mask_pixels / 10)) return false;  // a flat object lying on it
+  for (size_t i : dropped) inst.mask[i] = 0;
+  return true;
+}
+
 InstanceBox maskBox(const InstanceResult& inst, int width, int height) {
   int u0 = width, u1 = -1, v0 = height, v1 = -1;
   for (int v = 0; v < height && !inst.mask.empty(); ++v)
@@ -385,6 +423,7 @@ InstanceResult decodeView(const InstanceView& view, int width, int height, const
   // A model with an instance mask head says which of the object's pixels are the centred
   // instance's: a touching instance of the same object, one segment in the classes, is left out.
   const int instance_channel = o.instance_masks ? maps.instanceChannel() : -1;
+  const float instance_logit = float(std::log(o.instance_threshold / (1 - o.instance_threshold)));
   cv::Mat1b object(v1 - v0 + 1, u1 - u0 + 1, uint8_t(0));
   for (int v = v0; v <= v1; ++v)
     for (int u = u0; u <= u1; ++u) {
@@ -393,7 +432,7 @@ InstanceResult decodeView(const InstanceView& view, int width, int height, const
       if (instance_channel >= 0) {
         float own_logit = 0;
         maps.sample(u, v, instance_channel, 1, &own_logit);
-        if (own_logit < 0) continue;
+        if (own_logit < instance_logit) continue;
       }
       if (peaks.size() > 1 && nearestPeak(peaks, u, v) != own) continue;
       object(v - v0, u - u0) = 1;
@@ -517,8 +556,15 @@ FrameResult Estimator::solve(const Frame& frame, const Prediction& prediction, c
                 std::to_string(width) + "x" + std::to_string(height));
   auto t0 = std::chrono::steady_clock::now();
 
+  // Every decoded mask (also those of the split below) without the surface it stands on.
+  auto leaveOutSupport = [&](InstanceResult& inst, const InputTransform& t) {
+    if (!have_depth || !o.support_plane || o.paper || inst.mask_pixels == 0) return;
+    if (removeSupportPlane(inst, frame, o.mask_depth_tolerance * model_.objects[size_t(inst.object)].diameter_m, o.min_pixels))
+      resample(inst, width, height, t, o);
+  };
   if (prediction.views.empty()) {
     result.instances = decodeInstances(prediction.whole, width, height, o);
+    for (InstanceResult& inst : result.instances) leaveOutSupport(inst, prediction.whole.transform());
   } else {
     // One instance per view; a view whose instance another view already holds is dropped: two
     // peaks on one object (mask IoU > 0.5 with a larger instance), or a leftover crop of a piece
@@ -526,6 +572,7 @@ FrameResult Estimator::solve(const Frame& frame, const Prediction& prediction, c
     std::vector<InstanceResult> found;
     for (size_t k = 0; k < prediction.views.size(); ++k) {
       InstanceResult inst = decodeView(prediction.views[k], width, height, o);
+      leaveOutSupport(inst, prediction.views[k].maps.transform());
       if (inst.mask_pixels < o.min_pixels || inst.pixels.size() < 3) continue;
       inst.view = int(k);
       found.push_back(std::move(inst));
@@ -874,6 +921,7 @@ FrameResult Estimator::solve(const Frame& frame, const Prediction& prediction, c
       for (size_t k = 0; k < b.mask.size(); ++k)
         if (network[k] && !a.unexplained[k]) b.mask[k] = 0;  // explained by the first's pose
       resample(b, width, height, view.maps.transform(), o);
+      leaveOutSupport(b, view.maps.transform());
       if (b.mask_pixels < o.min_pixels || b.pixels.size() < 3) continue;
       b.view = int(prediction.views.size() + split_views.size());
       split_views.push_back(std::move(view));

@@ -128,6 +128,10 @@ InstanceResult decodeView(const InstanceView& view, int width, int height, const
 std::vector<InstanceBox> leftoverBoxes(const OutputMaps& whole, const std::vector<InstanceResult>& seen, int width, int height, const PoseOptions& options);
 // The box of an instance's mask (as the training crops' COCO boxes: the visible pixels' extent).
 InstanceBox maskBox(const InstanceResult& instance, int width, int height);
+// PoseOptions::support_plane: drops from the instance's mask its pixels on (within `tolerance_m`)
+// or behind the plane it stands on, where the depth around the mask shows one. Returns whether it
+// did (its `pixels` are then stale: resample them).
+bool removeSupportPlane(InstanceResult& instance, const Frame& frame, double tolerance_m, int min_pixels);
 
 // PoseOptions::mask_from_pose on an instance with a pose and a frame with depth: its mask becomes
 // the pixels where the posed mesh lies on the depth image, plus the network's pixels the mesh does

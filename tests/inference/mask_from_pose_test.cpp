@@ -1,4 +1,5 @@
-// Masks drawn from poses (PoseOptions::mask_from_pose) on scenes ray-cast exactly: a box on a
+// Masks drawn from poses (PoseOptions::mask_from_pose) and the support plane left out of masks
+// (PoseOptions::support_plane) on scenes ray-cast exactly: a box on a
 // table, seen by a camera 0.5 m away, with the network's mask stood in for by the true visible
 // mask grown by its blur at the silhouette. The redrawn mask is the true one; an occluder and a
 // piece the pose does not explain are handled; a wrong pose leaves the network's mask.
@@ -36,21 +37,15 @@ struct Scene {
   int visible_pixels = 0;
 };
 
-// The object (a 12 x 8 x 6 cm box) on a table, the camera 0.5 m away and 40 degrees up; `extra`:
-// other boxes in the world (an occluder, a part the object's mesh lacks), `extra_is_object`: whether
-// their pixels count as the object's.
-Scene render(const std::vector<std::pair<Eigen::Vector3d, Eigen::Vector3d>>& extra = {}, bool extra_is_object = false) {
-  Scene sc;
+// Ray-casts sc.object (placed by T_world_obj) on a table (the plane z = 0) with the camera at
+// T_world_cam: the frame's depth and the object's visible pixels. `extra`: other boxes in the
+// world (an occluder, a part the object's mesh lacks), `extra_is_object`: whether their pixels
+// count as the object's.
+void cast(Scene& sc, const Pose& T_world_obj, const Pose& T_world_cam, const std::vector<std::pair<Eigen::Vector3d, Eigen::Vector3d>>& extra = {},
+          bool extra_is_object = false) {
   CameraIntrinsics& K = sc.frame.camera;
   K.width = 200, K.height = 150, K.fx = K.fy = 220, K.cx = 99.5, K.cy = 74.5;
-  addBox(sc.object.vertices, sc.object.faces, Eigen::Vector3d::Zero(), Eigen::Vector3d(0.06, 0.04, 0.03));
-  sc.object.diameter_m = 2 * Eigen::Vector3d(0.06, 0.04, 0.03).norm();
-  Pose T_world_obj = Pose::Identity();
-  T_world_obj.linear() = Eigen::AngleAxisd(0.4, Eigen::Vector3d::UnitZ()).toRotationMatrix();
-  T_world_obj.translation() << 0.01, 0.0, 0.03;
-  const Pose T_world_cam = lookAt(Eigen::Vector3d(0.0, -0.38, 0.33), Eigen::Vector3d(0, 0, 0.02), Eigen::Vector3d::UnitZ());
   sc.T_cam_obj = T_world_cam.inverse() * T_world_obj;
-
   RayCaster world(1);
   const int object = world.addMesh(sc.object.vertices, sc.object.faces, T_world_obj);
   Vertices tv, ev;
@@ -72,6 +67,19 @@ Scene render(const std::vector<std::pair<Eigen::Vector3d, Eigen::Vector3d>>& ext
       sc.visible[size_t(v) * K.width + u] = is_object;
       sc.visible_pixels += is_object;
     }
+}
+
+// The object (a box of half sizes `half`, 12 x 8 x 6 cm by default) on a table, the camera
+// 0.5 m away and 40 degrees up.
+Scene render(const std::vector<std::pair<Eigen::Vector3d, Eigen::Vector3d>>& extra = {}, bool extra_is_object = false,
+             const Eigen::Vector3d& half = Eigen::Vector3d(0.06, 0.04, 0.03)) {
+  Scene sc;
+  addBox(sc.object.vertices, sc.object.faces, Eigen::Vector3d::Zero(), half);
+  sc.object.diameter_m = 2 * half.norm();
+  Pose T_world_obj = Pose::Identity();
+  T_world_obj.linear() = Eigen::AngleAxisd(0.4, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  T_world_obj.translation() << 0.01, 0.0, half.z();  // on the table
+  cast(sc, T_world_obj, lookAt(Eigen::Vector3d(0.0, -0.38, 0.33), Eigen::Vector3d(0, 0, 0.02), Eigen::Vector3d::UnitZ()), extra, extra_is_object);
   return sc;
 }
 
@@ -197,6 +205,58 @@ TEST(MaskFromPose, AWrongPoseLeavesTheNetworksMask) {
   redraw(sc, inst);
   EXPECT_TRUE(inst.network_mask.empty());
   EXPECT_EQ(inst.mask, network);
+}
+
+// The table the network took for the object around it (its mask grown by 12 pixels) leaves the
+// mask: what stays is the box's (its pixels within the depth tolerance of the table aside).
+TEST(SupportPlane, TheTableAroundTheObjectLeavesItsMask) {
+  const Scene sc = render();
+  InstanceResult inst = networkInstance(sc, 12);
+  const double before = iou(inst.mask, sc.visible);
+  ASSERT_LT(before, 0.6);
+  const double tolerance = 0.02 * sc.object.diameter_m;
+  ASSERT_TRUE(removeSupportPlane(inst, sc.frame, tolerance, 40));
+  EXPECT_GT(iou(inst.mask, sc.visible), 0.95);
+  int64_t kept_object = 0, object = 0;
+  for (size_t i = 0; i < sc.visible.size(); ++i) kept_object += sc.visible[i] && inst.mask[i], object += sc.visible[i];
+  EXPECT_GT(kept_object, 0.95 * double(object));
+  // Without depth nothing shows what the object stands on.
+  Scene no_depth = render();
+  std::fill(no_depth.frame.depth_m.pixels.begin(), no_depth.frame.depth_m.pixels.end(), 0.f);
+  InstanceResult again = networkInstance(no_depth, 12);
+  EXPECT_FALSE(removeSupportPlane(again, no_depth.frame, tolerance, 40));
+}
+
+// A flat object lying on the table (2 mm high, under the depth tolerance) is not removed: that
+// would leave under a tenth of its mask.
+TEST(SupportPlane, AFlatObjectLyingOnTheTableKeepsItsMask) {
+  const Scene sc = render({}, false, Eigen::Vector3d(0.06, 0.04, 0.001));
+  InstanceResult inst = networkInstance(sc, 0);
+  ASSERT_GT(inst.mask_pixels, 500);
+  const std::vector<uint8_t> before = inst.mask;
+  EXPECT_FALSE(removeSupportPlane(inst, sc.frame, 0.02 * sc.object.diameter_m, 40));
+  EXPECT_TRUE(inst.mask == before);
+}
+
+// The plane of the object's own face, which lies inside its mask, is not what it stands on. A
+// slab 16 x 12 x 8 cm with a 6 cm block on it, seen from above: the slab's top face fills most of
+// the image and is the plane with the most pixels, the table shows at the edges; leaving the face
+// out would keep the block (over a tenth of the mask).
+TEST(SupportPlane, TheObjectsOwnFaceIsNotTakenForTheTable) {
+  Scene sc;
+  addBox(sc.object.vertices, sc.object.faces, Eigen::Vector3d::Zero(), Eigen::Vector3d(0.08, 0.06, 0.04));
+  addBox(sc.object.vertices, sc.object.faces, Eigen::Vector3d(0.03, 0.0, 0.07), Eigen::Vector3d(0.03, 0.03, 0.03));
+  sc.object.diameter_m = 0.25;
+  Pose T_world_obj = Pose::Identity();
+  T_world_obj.translation() << 0, 0, 0.04;
+  cast(sc, T_world_obj, lookAt(Eigen::Vector3d(0.0, -0.01, 0.28), Eigen::Vector3d(0, 0, 0), Eigen::Vector3d::UnitY()));
+  const CameraIntrinsics& K = sc.frame.camera;
+  InstanceResult inst = networkInstance(sc, 0);
+  ASSERT_GT(inst.mask_pixels, 18000);
+  ASSERT_LT(inst.mask_pixels, 0.9 * K.width * K.height);
+  const std::vector<uint8_t> before = inst.mask;
+  EXPECT_FALSE(removeSupportPlane(inst, sc.frame, 0.02 * sc.object.diameter_m, 40));
+  EXPECT_TRUE(inst.mask == before);
 }
 
 }  // namespace

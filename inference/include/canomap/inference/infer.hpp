@@ -39,6 +39,7 @@ struct PoseOptions {
   // Models with an instance mask head: a crop's mask is the pixels of the object that the head
   // gives to the instance the crop is centred on (false: all of the object's pixels near its peak).
   bool instance_masks = true;
+  double instance_threshold = 0.5;  // the head's probability at which a pixel is the centred instance's
   // The crop's extent: its box's longer side as a fraction of the input (0: the middle of the
   // range the model was trained on).
   double crop_extent = 0;
@@ -77,6 +78,13 @@ struct PoseOptions {
   // network's by IoU < mask_min_agreement the pose is not trusted and the network's mask stays.
   bool mask_from_pose = true;
   double mask_depth_tolerance = 0.02, mask_min_agreement = 0.5;
+  // With depth (default method), before matching: the surface an instance stands on, where the
+  // network took some of it for the object (a pale table under a pale object), leaves the mask.
+  // The plane RANSAC finds in the depth around the mask (its box grown by half on each side) is
+  // taken for that surface where a third of its pixels lie outside the mask and nearly all (80%)
+  // of the mask's pixels off it lie in front of it; the mask's pixels on it (within
+  // mask_depth_tolerance x diameter) or behind it are dropped unless that leaves under a tenth.
+  bool support_plane = true;
   uint64_t seed = 0;
 };
 
