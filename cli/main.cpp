@@ -241,6 +241,8 @@ int main(int argc, char** argv) {
                 "With depth: keep the mask's pixels on the surface the instance stands on (default: the plane around the mask, where it is one, leaves it)");
     c->add_flag("!--no-instance-split", p.split_instances,
                 "With depth: do not split off an instance's mask the piece its pose leaves unexplained (a second, touching instance) as an instance of its own");
+    c->add_option("--split-min-share", p.split_min_share, "With depth: the smallest unexplained piece, as a share of the instance's mask, that is tried as a second instance")
+        ->check(CLI::Range(0.01, 1.0))->capture_default_str();
     c->add_option("--exposure-target", p.exposure_target,
                   "Auto-exposure: brighten a darker frame (in linear light) until its mean luminance is this (0..1; 0: off)")
         ->check(CLI::Range(0.0, 1.0))->capture_default_str();
