@@ -6,6 +6,7 @@
 
 #include <torch/torch.h>
 
+#include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
 
@@ -23,6 +24,10 @@ struct ModelConfig {
   bool instance_mask = false;
   int outputChannels() const { return (objects + 1) + embedding_dim + objects + 2 + (instance_mask ? 1 : 0); }
 };
+
+// The network a training run's config.json (also a model file's `canomap_config`) describes:
+// the one place that reads it, for training, export and the model readers.
+ModelConfig modelConfigFromJson(const nlohmann::json& run_config);
 
 struct NetOutput {
   torch::Tensor segmentation;  // [B, C + 1, h, w] logits

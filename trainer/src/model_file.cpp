@@ -29,16 +29,6 @@ torch::serialize::InputArchive openArchive(const fs::path& cmap) {
   return archive;
 }
 
-trainer::ModelConfig networkConfig(const ModelFile& m) {
-  trainer::ModelConfig mc;
-  mc.arch = m.arch;
-  mc.embedding_dim = m.embedding_dim;
-  mc.instance_mask = m.instance_mask;
-  mc.objects = m.objectCount();
-  for (const json& o : m.config.at("objects")) mc.lbo_dims.push_back(o.at("lbo").get<int>());
-  return mc;
-}
-
 // An array of a model file, whatever the container.
 struct RawArray {
   enum Type { F32, I32, U8 } type = F32;
@@ -223,7 +213,7 @@ struct TorchNetwork::Impl {
 };
 
 TorchNetwork::TorchNetwork(const ModelFile& model) : impl_(std::make_unique<Impl>()) {
-  impl_->net = trainer::CseNet(networkConfig(model));
+  impl_->net = trainer::CseNet(trainer::modelConfigFromJson(model.config));
   auto archive = openArchive(model.path);
   try {
     impl_->net->load(archive);

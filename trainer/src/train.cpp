@@ -568,12 +568,7 @@ TrainReport trainModel(const TrainOptions& o) {
   // The time budget: --minutes, or on a --resume without it the budget the run was started with
   // (else its learning rate would jump back to the schedule by steps).
   double minutes = o.minutes;
-  ModelConfig mc;
-  mc.arch = o.config;
-  mc.objects = int(set.objects.size());
-  mc.embedding_dim = o.embedding_dim;
-  mc.instance_mask = config.value("instance_mask", false);  // as export reads it
-  for (const auto& obj : set.objects) mc.lbo_dims.push_back(obj->K);
+  const ModelConfig mc = modelConfigFromJson(config);  // as export reads it
   CseNet net(mc);
   net->to(device);
   if (!o.init_weights.empty()) {
@@ -726,17 +721,13 @@ void exportModel(const ExportOptions& e) {
   const json config = readJsonFile(config_file);
   if (!fs::exists(e.run_dir / "checkpoint.pt")) throw InputError(e.run_dir / "checkpoint.pt", "", "missing: train first");
   std::vector<std::shared_ptr<ObjectData>> objects;
-  ModelConfig mc;
-  mc.arch = config.at("config").get<std::string>();
-  mc.embedding_dim = config.at("embedding_dim").get<int>();
-  mc.instance_mask = config.value("instance_mask", false);
+  const ModelConfig mc = modelConfigFromJson(config);
   for (const json& o : config.at("objects")) {
     objects.push_back(loadObjectData(o.at("bundle").get<std::string>()));
     if (objects.back()->vertices != o.at("vertices").get<int64_t>())
       throw InputError(o.at("bundle").get<std::string>(), "vertex_count", "the bundle changed since training");
-    mc.lbo_dims.push_back(objects.back()->K);
+    if (objects.back()->K != o.at("lbo").get<int>()) throw InputError(o.at("bundle").get<std::string>(), "lbo", "the bundle changed since training");
   }
-  mc.objects = int(objects.size());
   CseNet net(mc);
   torch::serialize::InputArchive archive;
   archive.load_from((e.run_dir / "checkpoint.pt").string(), torch::kCPU);  // also a checkpoint written on a GPU
