@@ -419,18 +419,27 @@ PlaneFit fitTablePlane(const std::vector<float>& depth_m, const CameraIntrinsics
   if (pts.size() < 50) throw Error("table plane: fewer than 50 pixels with depth");
   std::mt19937_64 rng(seed);
   std::uniform_int_distribution<size_t> pick(0, pts.size() - 1);
+  // Hypotheses are scored on a fixed random subset of the points (inference fits one plane per
+  // instance; 2,000 points tell the best of 300 planes apart as well as all of them), the winner
+  // on all of them.
+  std::vector<Eigen::Vector3d> scored;
+  if (pts.size() <= 2000) scored = pts;
+  else
+    for (int k = 0; k < 2000; ++k) scored.push_back(pts[pick(rng)]);
   Eigen::Vector4d best_plane = Eigen::Vector4d::Zero();
-  size_t best_count = 0;
+  size_t best_score = 0;
   for (int it = 0; it < 300; ++it) {
     const Eigen::Vector3d a = pts[pick(rng)], b = pts[pick(rng)], c = pts[pick(rng)];
     Eigen::Vector3d n = (b - a).cross(c - a);
     if (n.norm() < 1e-9) continue;
     n.normalize();
     const double d = -n.dot(a);
-    size_t count = 0;
-    for (const auto& p : pts) count += std::abs(n.dot(p) + d) < thr;
-    if (count > best_count) best_count = count, best_plane << n, d;
+    size_t score = 0;
+    for (const auto& p : scored) score += std::abs(n.dot(p) + d) < thr;
+    if (score > best_score) best_score = score, best_plane << n, d;
   }
+  size_t best_count = 0;
+  for (const auto& p : pts) best_count += std::abs(best_plane.head<3>().dot(p) + best_plane[3]) < thr;
   if (double(best_count) < min_fraction * double(pts.size()))
     throw Error("table plane: the best plane holds " + std::to_string(100.0 * double(best_count) / double(pts.size())) + "% of the depth pixels (need " +
                 std::to_string(100.0 * min_fraction) + "%): is the table in view?");
