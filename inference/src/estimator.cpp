@@ -510,7 +510,7 @@ Prediction Estimator::predict(const Frame& frame, const PoseOptions& o, double* 
   const InputTransform whole_view = wholeImageView(frame.bgr, model_);
   const double gain = exposureGain(frame.bgr, o.exposure_target, o.max_exposure_gain);
   const cv::Mat bgr = applyExposureGain(frame.bgr, gain);
-  Prediction p{OutputMaps(network_->run(networkInput(bgr, model_, whole_view)), model_, whole_view), {}, gain};
+  Prediction p{OutputMaps(network_->run(networkInput(bgr, model_, whole_view)), model_, whole_view), {}, gain, bgr};
   if (model_.crop_extent > 0 && o.instance_crops) {
     auto crop = [&](const InstanceBox& box) { return cropInstance(bgr, whole_view, box, o); };
     auto viewOf = [&](const InstanceBox& box) {
@@ -893,7 +893,7 @@ FrameResult Estimator::solve(const Frame& frame, const Prediction& prediction, c
   // away from the pose is not split off where a deformation field followed it (its pixels are
   // explained) or where its own pose does not lie on the depth image as a whole object would.
   if (o.split_instances && have_depth && o.mask_from_pose && !o.paper && !prediction.views.empty()) {
-    const cv::Mat bgr = applyExposureGain(frame.bgr, prediction.exposure_gain);
+    const cv::Mat& bgr = prediction.bgr;
     const InputTransform whole_view = prediction.whole.transform();
     const size_t first_round = result.instances.size();
     for (size_t i = 0; i < first_round; ++i) {

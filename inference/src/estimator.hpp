@@ -114,6 +114,7 @@ struct Prediction {
   OutputMaps whole;
   std::vector<InstanceView> views;  // empty: one pass (instances decoded from `whole`)
   double exposure_gain = 1;         // auto-exposure's gain on the frame the network saw (1: none)
+  cv::Mat bgr;                      // that frame, after the gain (the instance split crops it again)
 };
 // The boxes inference crops around: per object, its centre peaks in the whole image's maps (or,
 // with none, the extent of its pixels).
