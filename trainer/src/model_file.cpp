@@ -61,11 +61,12 @@ ModelFile modelFromArrays(const fs::path& file, const ArrayReader& read) {
   const RawArray text = need(read, file, "canomap_config", RawArray::U8);
   try {
     m.config = json::parse(text.bytes);
-    m.arch = m.config.at("config").get<std::string>();
+    const trainer::ModelConfig network = trainer::modelConfigFromJson(m.config);  // also checks each object's lbo
+    m.arch = network.arch;
+    m.embedding_dim = network.embedding_dim;
+    m.instance_mask = network.instance_mask;
     m.input_width = m.config.at("input").at(0).get<int>();
     m.input_height = m.config.at("input").at(1).get<int>();
-    m.embedding_dim = m.config.at("embedding_dim").get<int>();
-    m.instance_mask = m.config.value("instance_mask", false);
     if (m.config.contains("augment") && m.config["augment"].value("crop_probability", 0.0) > 0) {
       const json& extent = m.config["augment"].at("crop_extent");
       m.crop_extent = (extent.at(0).get<double>() + extent.at(1).get<double>()) / 2;
@@ -75,7 +76,6 @@ ModelFile modelFromArrays(const fs::path& file, const ArrayReader& read) {
       obj.name = o.at("name").get<std::string>();
       obj.diameter_m = o.at("diameter_m").get<double>();
       obj.vertex_count = o.at("vertices").get<int64_t>();
-      o.at("lbo").get<int>();
       m.objects.push_back(std::move(obj));
     }
   } catch (const json::exception& e) {
