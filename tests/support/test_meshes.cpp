@@ -2,6 +2,8 @@
 
 #include "canomap/core/bundle.hpp"
 
+#include <gtest/gtest.h>
+
 #include <algorithm>
 #include <cmath>
 #include <map>
@@ -61,7 +63,14 @@ std::filesystem::path assimpModelDir() { return "/usr/share/assimp/models"; }
 std::filesystem::path canomapExecutable() { return CANOMAP_TEST_EXECUTABLE; }
 
 std::filesystem::path scratchDir(const std::string& name) {
-  const std::filesystem::path dir = std::filesystem::path(CANOMAP_TEST_SCRATCH) / name;
+  // ctest runs each test in its own process, in parallel: two tests that ask for the same name must
+  // not remove each other's files, so the folder sits under the running test's own name.
+  std::string test = "no-test";
+  if (const auto* info = ::testing::UnitTest::GetInstance()->current_test_info()) {
+    test = std::string(info->test_suite_name()) + "." + info->name();
+    std::replace(test.begin(), test.end(), '/', '_');  // parameterized tests: Prefix/Suite.Name/0
+  }
+  const std::filesystem::path dir = std::filesystem::path(CANOMAP_TEST_SCRATCH) / test / name;
   std::filesystem::remove_all(dir);
   std::filesystem::create_directories(dir);
   return dir;

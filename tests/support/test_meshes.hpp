@@ -23,7 +23,7 @@ std::filesystem::path canomapExecutable();
 // How many entries of the bundle's geodesics.npy (all N x N) are not finite.
 int64_t infiniteGeodesics(const std::filesystem::path& bundle_dir);
 
-// A fresh empty folder under the build tree for one test.
+// A fresh empty folder under the build tree, test-scratch/<Suite.Test>/<name>: its own for each test.
 std::filesystem::path scratchDir(const std::string& name);
 
 }  // namespace canomap::test
