@@ -183,6 +183,7 @@ int main(int argc, char** argv) {
   train->add_option("-j,--threads", tr.threads, "Torch threads (0: all cores)")->check(CLI::NonNegativeNumber)->capture_default_str();
   train->add_option("--replicas", tr.replicas, "CPU: model replicas, each stepping a part of every batch on one thread (0: one per thread when the batch divides; 1: off)")->check(CLI::NonNegativeNumber)->capture_default_str();
   train->add_option("--loader-threads", tr.loader_threads, "Data loading threads")->check(CLI::Range(1, 64))->capture_default_str();
+  train->add_option("--precision", tr.precision, "The forward pass's arithmetic: fp32, bf16 (autocast; weights and losses stay float32), or auto: bf16 where the CPU has it natively (AVX512-BF16, AMX)")->check(CLI::IsMember({"auto", "fp32", "bf16"}))->capture_default_str();
   train->add_option("--sigma-e", tr.sigma_e, "Embedding temperature of the soft embedding loss")->check(CLI::PositiveNumber)->capture_default_str();
   train->add_option("--sigma-g", tr.sigma_g_fraction, "Geodesic temperature, as a fraction of the object's diameter")->check(CLI::PositiveNumber)->capture_default_str();
   train->add_option("--flip", tr.flip_probability, "Probability of a horizontal flip (through the symmetry map; 0 for asymmetric objects)")->check(CLI::Range(0.0, 1.0))->capture_default_str();

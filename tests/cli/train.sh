@@ -22,7 +22,9 @@ scene["targets"].pop("instance_weights", None)
 json.dump(scene, open(sys.argv[2], "w"))
 PY
 "$CANOMAP" generate duck -o data -n 24 --resolution 160x120 --samples 4 --seed 2 --scene one-duck.json -q > /dev/null
-TRAIN=("$CANOMAP" train data --steps 30 --batch 4 --input 160x120 --validate-every 15 --seed 5 -j 1 --loader-threads 1 -q)
+# The single-threaded runs in float32, the two-replica ones in bfloat16 (emulated by oneDNN on a
+# CPU without it, so both arithmetics are checked on any machine).
+TRAIN=("$CANOMAP" train data --steps 30 --batch 4 --input 160x120 --validate-every 15 --seed 5 -j 1 --loader-threads 1 --precision fp32 -q)
 
 "${TRAIN[@]}" -o full > full.log
 "${TRAIN[@]}" -o halves --stop-after 10 > half1.log
@@ -55,13 +57,20 @@ same_model full halves || fail "a resumed run differs from the uninterrupted one
 
 # Two model replicas, each on a thread of its own, stepping half of every batch: as
 # deterministic as one thread (their gradients are summed in a fixed order), and learning.
-TRAIN2=("$CANOMAP" train data --steps 30 --batch 4 --input 160x120 --validate-every 15 --seed 5 -j 2 --replicas 2 --loader-threads 1 --val-images 1)
+TRAIN2=("$CANOMAP" train data --steps 30 --batch 4 --input 160x120 --validate-every 15 --seed 5 -j 2 --replicas 2 --loader-threads 1 --val-images 1 --precision bf16)
 "${TRAIN2[@]}" -o full2 2> full2.log
 grep -q "(2 model replicas)" full2.log || fail "--replicas 2 did not start two replicas: $(head -1 full2.log)"
+grep -q "(bfloat16 forward)" full2.log || fail "--precision bf16 not reported: $(head -1 full2.log)"
 grep -q " / 1 validation images" full2.log || fail "--val-images 1 did not hold validation to one image: $(head -1 full2.log)"
 "${TRAIN2[@]}" -q -o halves2 --stop-after 10 > /dev/null
-"${TRAIN2[@]}" -q -o halves2 --resume > /dev/null
-same_model full2 halves2 || fail "a resumed two-replica run differs from the uninterrupted one"
+# Resumed with the default precision (auto), a run keeps the arithmetic it started with.
+"${TRAIN2[@]/bf16/auto}" -q -o halves2 --resume > /dev/null
+same_model full2 halves2 || fail "a resumed two-replica bfloat16 run differs from the uninterrupted one"
+"$PYTHON" - full/config.json full2/config.json <<'PY'
+import json, sys
+assert "precision" not in json.load(open(sys.argv[1])), "a float32 run recorded a precision"
+assert json.load(open(sys.argv[2]))["precision"] == "bf16", "a bfloat16 run did not record its precision"
+PY
 "$CANOMAP" train data -o odd --steps 1 --batch 3 --replicas 2 -q > odd.log 2>&1 && fail "--replicas 2 with --batch 3 was accepted"
 grep -q "must divide the batch" odd.log || fail "unclear error for --replicas 2 --batch 3: $(cat odd.log)"
 
@@ -214,9 +223,11 @@ expect_error 1 "objects.json" "$CANOMAP" train duck -o bad1 --steps 2 -q
 expect_error 1 "multiple of 8" "$CANOMAP" train data -o bad2 --steps 2 --input 100x75 -q
 expect_error 1 "holds a training run" "${TRAIN[@]}" -o full
 expect_error 1 "other settings" "$CANOMAP" train data -o full --steps 31 --batch 4 --input 160x120 --seed 5 --resume -q
+expect_error 1 "other settings" "${TRAIN2[@]/bf16/fp32}" -o full2 --resume -q
+expect_error 2 "precision" "$CANOMAP" train data -o bad5 --precision fp16 -q
 expect_error 2 "input" "$CANOMAP" train data -o bad3 --input big -q
 expect_error 1 "ref_model.*unknown mesh duck.*--bundle" "$CANOMAP" train coco.json --image-root "$scene" -o bad4 --steps 1 -q
 expect_error 1 "file_name.*no such file" "$CANOMAP" train coco.json --bundle duck -o bad6 --steps 1 -q
 # Corrupted COCO inputs and datasets: tests/cli/corrupt_inputs.sh (also under ASan).
-for d in bad1 bad2 bad3 bad4 bad6; do [ ! -e $d ] || fail "$d/ left behind"; done
+for d in bad1 bad2 bad3 bad4 bad5 bad6; do [ ! -e $d ] || fail "$d/ left behind"; done
 echo "train.sh: OK"

@@ -4,6 +4,9 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <thread>
+
+#include <ATen/autocast_mode.h>
 
 #include "canomap/core/coco_rle.hpp"
 #include "canomap/core/error.hpp"
@@ -61,6 +64,81 @@ TEST(Losses, SoftEmbeddingLossMatchesHandComputedValue) {
   }
   expected /= 2;
   EXPECT_NEAR(softEmbeddingLoss(e, E, G, sigma_e, sigma_g).item<double>(), expected, 1e-5);
+}
+
+// The loss's gradient against central differences in double precision: the rewritten logits
+// (the constant of |e - E|^2 dropped, the scale on e) must give the loss's true gradient.
+TEST(Losses, SoftEmbeddingLossGradientMatchesFiniteDifferences) {
+  torch::manual_seed(11);
+  const auto opts = torch::TensorOptions().dtype(torch::kDouble);
+  auto unit = [](const torch::Tensor& t) { return t / t.norm(2, 1, true); };
+  const auto E = unit(torch::randn({7, 3}, opts));
+  const auto G = torch::rand({4, 7}, opts) * 0.3;
+  const auto e0 = unit(torch::randn({4, 3}, opts));
+  auto e = e0.clone().requires_grad_(true);
+  softEmbeddingLoss(e, E, G, 0.1, 0.05).backward();
+  const double h = 1e-6;
+  for (int64_t i = 0; i < e0.numel(); ++i) {
+    auto plus = e0.clone(), minus = e0.clone();
+    plus.view(-1)[i] += h;
+    minus.view(-1)[i] -= h;
+    const double numeric = (softEmbeddingLoss(plus, E, G, 0.1, 0.05).item<double>() - softEmbeddingLoss(minus, E, G, 0.1, 0.05).item<double>()) / (2 * h);
+    EXPECT_NEAR(e.grad().view(-1)[i].item<double>(), numeric, 1e-6 * std::max(1.0, std::abs(numeric))) << "entry " << i;
+  }
+}
+
+// bfloat16 autocast: on only inside its guard (and only on this thread's operations), the
+// network's outputs and parameter gradients close to float32's, the gradients kept in float32.
+TEST(Precision, Bf16AutocastIsScopedAndItsGradientsFollowFloat32s) {
+  torch::manual_seed(5);
+  ModelConfig config;
+  config.objects = 1;
+  config.embedding_dim = 8;
+  config.lbo_dims = {16};
+  config.instance_mask = true;
+  CseNet net(config);
+  net->train();
+  const auto image = torch::randn({2, 3, 64, 96});
+  const auto weights = torch::randn({2, config.outputChannels(), 16, 24});
+  auto gradients = [&](bool bf16, torch::Tensor* out) {
+    for (auto& p : net->parameters()) p.mutable_grad() = torch::Tensor();
+    torch::Tensor packed;
+    {
+      const CpuBf16Autocast guard(bf16);
+      EXPECT_EQ(at::autocast::is_cpu_enabled(), bf16);
+      packed = net->forward(image);
+    }
+    EXPECT_FALSE(at::autocast::is_cpu_enabled());
+    EXPECT_EQ(packed.scalar_type(), bf16 ? torch::kBFloat16 : torch::kFloat);
+    *out = packed.to(torch::kFloat).detach();
+    (packed.to(torch::kFloat) * weights).sum().backward();
+    std::vector<torch::Tensor> g;
+    for (auto& p : net->parameters())
+      if (p.grad().defined()) {
+        EXPECT_EQ(p.grad().scalar_type(), torch::kFloat);
+        g.push_back(p.grad().flatten());
+      }
+    return torch::cat(g);
+  };
+  torch::Tensor out32, out16;
+  const auto g32 = gradients(false, &out32), g16 = gradients(true, &out16);
+  const double output_error = ((out16 - out32).norm() / out32.norm()).item<double>();
+  const double cosine = (g32.dot(g16) / (g32.norm() * g16.norm())).item<double>();
+  const double norm_ratio = (g16.norm() / g32.norm()).item<double>();
+  std::printf("bf16 against float32: outputs %.2f%% apart, parameter gradients' cosine %.4f, norm ratio %.4f\n", 100 * output_error, cosine,
+              norm_ratio);
+  // bfloat16 keeps 8 bits of mantissa: about 1% on the outputs, a few degrees on the gradient of
+  // 100K parameters at once (a minibatch's own noise is far larger).
+  EXPECT_LT(output_error, 0.05);
+  EXPECT_GT(cosine, 0.95);
+  EXPECT_NEAR(norm_ratio, 1.0, 0.1);
+  // Another thread's operations are not cast: autocast is thread-local.
+  {
+    const CpuBf16Autocast guard(true);
+    torch::ScalarType other;
+    std::thread([&] { other = torch::conv2d(image, torch::randn({4, 3, 3, 3})).scalar_type(); }).join();
+    EXPECT_EQ(other, torch::kFloat);
+  }
 }
 
 // Two replicas, each stepping half a batch on its own thread, must leave the model with the sum

@@ -1,5 +1,7 @@
 #include "model.hpp"
 
+#include <ATen/autocast_mode.h>
+
 namespace canomap::trainer {
 
 namespace nn = torch::nn;
@@ -202,11 +204,12 @@ torch::Tensor CseNetImpl::vertexEmbeddings(int object, const torch::Tensor& phi_
 }
 
 torch::Tensor softEmbeddingLoss(const torch::Tensor& e, const torch::Tensor& E, const torch::Tensor& G, double sigma_e, double sigma_g) {
-  // |e - E|^2 = 2 - 2 e.E for unit vectors.
-  const auto logits = -(2.0 - 2.0 * torch::mm(e, E.t())) / sigma_e;
-  const auto log_p = torch::log_softmax(logits, 1);
-  const auto q = torch::softmax(-G / sigma_g, 1);
-  return -(q * log_p).sum(1).mean();
+  // |e - E|^2 = 2 - 2 e.E for unit vectors, and the constant leaves the softmax: the logits are
+  // (2 / sigma_e) e.E, the scale applied to e's P x D entries rather than to the P x N logits
+  // (each pass over a [P, N] matrix, and its backward, is a measurable part of a step).
+  const auto log_p = torch::log_softmax(torch::mm(e * (2.0 / sigma_e), E.t()), 1);
+  const auto q = torch::softmax(G * (-1.0 / sigma_g), 1);
+  return -(q * log_p).sum() / double(std::max<int64_t>(1, e.size(0)));
 }
 
 torch::Tensor centreFocalLoss(const torch::Tensor& logits, const torch::Tensor& target) {
@@ -236,6 +239,31 @@ torch::Tensor samplePoints(const torch::Tensor& map, const torch::Tensor& batch_
     start += n;
   }
   return parts.empty() ? torch::zeros({0, map.size(1)}, map.options()) : torch::cat(parts, 0);
+}
+
+CpuBf16Autocast::CpuBf16Autocast(bool on) : on_(on) {
+  if (!on_) return;
+  was_enabled_ = at::autocast::is_cpu_enabled();
+  was_dtype_ = at::autocast::get_autocast_cpu_dtype();
+  at::autocast::set_autocast_cpu_dtype(at::kBFloat16);
+  at::autocast::set_cpu_enabled(true);
+  at::autocast::increment_nesting();
+}
+
+CpuBf16Autocast::~CpuBf16Autocast() {
+  if (!on_) return;
+  // The weights' bfloat16 copies are cached while autocast is on: free them with the scope.
+  if (at::autocast::decrement_nesting() == 0) at::autocast::clear_cache();
+  at::autocast::set_cpu_enabled(was_enabled_);
+  at::autocast::set_autocast_cpu_dtype(was_dtype_);
+}
+
+bool cpuHasNativeBf16() {
+#if defined(__x86_64__)
+  return __builtin_cpu_supports("avx512bf16") || __builtin_cpu_supports("amx-bf16");
+#else
+  return false;
+#endif
 }
 
 }  // namespace canomap::trainer

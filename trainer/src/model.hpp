@@ -60,6 +60,24 @@ class CseNetImpl : public torch::nn::Module {
 };
 TORCH_MODULE(CseNet);
 
+// The network's convolutions and matrix products in bfloat16 on the CPU for the guard's scope
+// (libtorch's autocast; parameters, gradients and the optimizer stay float32). Autocast is
+// per thread: each replica's thread sets its own. `on` false: a no-op.
+class CpuBf16Autocast {
+ public:
+  explicit CpuBf16Autocast(bool on);
+  ~CpuBf16Autocast();
+  CpuBf16Autocast(const CpuBf16Autocast&) = delete;
+  CpuBf16Autocast& operator=(const CpuBf16Autocast&) = delete;
+
+ private:
+  bool on_, was_enabled_ = false;
+  at::ScalarType was_dtype_ = at::kBFloat16;
+};
+// Whether this CPU computes bfloat16 natively (AVX512-BF16 or AMX): without it oneDNN emulates
+// bfloat16, slower than float32.
+bool cpuHasNativeBf16();
+
 // Losses (cse-facts.md): the soft embedding loss against geodesic targets,
 //   q = softmax(-G[gt, :] / sigma_g), p = log_softmax(-|e - E|^2 / sigma_e), loss = mean(-sum q p),
 // with e [P, D] and E [N, D] unit vectors and G rows [P, N] (metres).

@@ -227,7 +227,12 @@ std::vector<int64_t> lossVertices(int64_t N, int count, uint64_t seed, int64_t s
 }
 
 Losses computeLosses(CseNet& net, const Batch& b, const TrainingSet& set, const std::vector<torch::Tensor>& phi, const TrainOptions& o) {
-  const auto out = net->split(net->forward(b.images));
+  torch::Tensor packed;
+  {
+    const CpuBf16Autocast bf16(o.precision == "bf16");
+    packed = net->forward(b.images);
+  }
+  const auto out = net->split(packed.to(torch::kFloat));  // the losses in float32
   Losses l;
   l.segmentation = torch::nn::functional::cross_entropy(out.segmentation, b.segmentation,
                                                         torch::nn::functional::CrossEntropyFuncOptions().ignore_index(kIgnoreLabel));
@@ -425,6 +430,7 @@ json configJson(const TrainOptions& o, const TrainingSet& set) {
           {"objects", objects}, {"datasets", datasets}};
   // Recorded only when on, so that runs started before the option existed still --resume.
   if (o.camera_augment && o.low_light_probability > 0) config["augment"]["low_light"] = o.low_light_probability;
+  if (o.precision == "bf16") config["precision"] = "bf16";
   if (o.instance_mask && o.crop_probability > 0) {
     config["instance_mask"] = true;
     config["weights"]["instance"] = o.weight_instance;
@@ -517,7 +523,8 @@ void drawCurves(const fs::path& run) {
 
 }  // namespace
 
-TrainReport trainModel(const TrainOptions& o) {
+TrainReport trainModel(const TrainOptions& options) {
+  TrainOptions o = options;
   if (o.datasets.empty()) throw Error("train needs at least one dataset");
   if (o.input_width % 8 || o.input_height % 8 || o.input_width < 32 || o.input_height < 32)
     throw Error("--input must be at least 32 and a multiple of 8 in both sides (got " + std::to_string(o.input_width) + "x" + std::to_string(o.input_height) + ")");
@@ -527,6 +534,20 @@ TrainReport trainModel(const TrainOptions& o) {
   const torch::Device device = torch::cuda::is_available() ? torch::Device(torch::kCUDA) : torch::Device(torch::kCPU);
   int replicas = o.replicas > 0 ? o.replicas : (o.batch % threads == 0 ? threads : 1);
   if (!device.is_cpu()) replicas = 1;
+  if (o.precision == "auto") {
+    // A resumed run keeps the arithmetic it started with (its config.json says bf16, or nothing).
+    const fs::path started = o.run_dir / "config.json";
+    if (o.resume && fs::exists(o.run_dir / "checkpoint.pt") && fs::exists(started)) {
+      const json before = readJsonFile(started);
+      const auto recorded = before.find("precision");
+      if (recorded != before.end() && !recorded->is_string()) throw InputError(started, "precision", "must be a string");
+      o.precision = recorded == before.end() ? "fp32" : recorded->get<std::string>();
+    } else {
+      o.precision = device.is_cpu() && cpuHasNativeBf16() ? "bf16" : "fp32";
+    }
+  }
+  if (o.precision != "fp32" && o.precision != "bf16") throw Error("--precision must be auto, fp32 or bf16 (got '" + o.precision + "')");
+  if (o.precision == "bf16" && !device.is_cpu()) throw Error("--precision bf16 is the CPU's autocast; on " + device.str() + " use fp32");
   if (replicas < 1 || replicas > o.batch || o.batch % replicas)
     throw Error("--replicas " + std::to_string(replicas) + " must divide the batch (" + std::to_string(o.batch) + ")");
   keepLargeAllocations();
@@ -619,9 +640,10 @@ TrainReport trainModel(const TrainOptions& o) {
   if (replicas > 1) at::set_num_threads(1);
 
   if (!o.quiet)
-    std::fprintf(stderr, "train: %zu training / %zu validation images, %zu object%s, %s model, %dx%d input, batch %d, %d threads%s, on %s, steps %lld..%lld\n",
+    std::fprintf(stderr, "train: %zu training / %zu validation images, %zu object%s, %s model, %dx%d input, batch %d, %d threads%s, on %s (%s), steps %lld..%lld\n",
                  train_images.size(), val_images.size(), set.objects.size(), set.objects.size() == 1 ? "" : "s", o.config.c_str(), o.input_width,
                  o.input_height, o.batch, threads, replicas > 1 ? (" (" + std::to_string(replicas) + " model replicas)").c_str() : "", device.str().c_str(),
+                 o.precision == "bf16" ? "bfloat16 forward" : "float32",
                  (long long)start_step, (long long)o.steps);
   TrainReport report;
   net->train();

@@ -79,6 +79,11 @@ struct TrainOptions {
   // 0: one per thread when the batch divides among them; 1: off.
   int replicas = 0;
   int loader_threads = 1;  // decoding + augmentation threads (prefetching)
+  // The forward pass's arithmetic on the CPU: "fp32", "bf16" (convolutions and matrix products in
+  // bfloat16 under libtorch's autocast; weights, gradients, losses and validation stay float32),
+  // or "auto": bf16 where the CPU computes it natively (AVX512-BF16 or AMX), else fp32. A run
+  // records bf16 in its config.json, and `--resume` with "auto" keeps what the run started with.
+  std::string precision = "fp32";
   bool quiet = false;
 };
 
