@@ -269,6 +269,7 @@ int main(int argc, char** argv) {
   infer->add_option("--depth-scale", inf.depth_scale, "Millimetres per 16-bit depth unit (folders: BOP's per image)")->check(CLI::PositiveNumber);
   infer->add_option("--parts", inf.parts, "parts.json: parts whose poses to report");
   infer->add_option("--onnx", inf.onnx, "Run the network from this ONNX file with OpenCV's DNN module instead of libtorch");
+  infer->add_option("--precision", inf.precision, "libtorch's network in fp32, or bf16 (CPU autocast; not with --onnx)")->check(CLI::IsMember({"fp32", "bf16"}))->capture_default_str();
   infer->add_option("--viz", inf.viz, "Folder for overlays: predicted masks, canonical map, object and part axes");
   infer->add_flag("--quiet", inf.quiet, "No progress bar");
   add_pose_options(infer, inf.pose);
@@ -285,6 +286,7 @@ int main(int argc, char** argv) {
   eval->add_option("--bundle", ev_bundles, "A bundle that moved since the dataset was made: NAME=DIR or DIR");
   eval->add_option("--parts", ev.parts, "parts.json (default: six patches around the extreme vertices)");
   eval->add_option("--onnx", ev.onnx, "Run the network from this ONNX file with OpenCV's DNN module");
+  eval->add_option("--precision", ev.precision, "libtorch's network in fp32, or bf16 (CPU autocast; not with --onnx)")->check(CLI::IsMember({"fp32", "bf16"}))->capture_default_str();
   eval->add_option("--depth-source", ev.depth_source, "depth (rendered) or sensor (Kinect-like)")->check(CLI::IsMember({"depth", "sensor"}))->capture_default_str();
   eval->add_option("--max-images", ev.max_images, "Score only the first N images (0: all)")->check(CLI::NonNegativeNumber);
   eval->add_flag("--default-only", ev_fast, "Score the default method only (not the paper's, RGB-only and no-ICP variants)");

@@ -467,10 +467,12 @@ InstanceResult decodeView(const InstanceView& view, int width, int height, const
   return inst;
 }
 
-Estimator::Estimator(const fs::path& cmap, const fs::path& onnx, const fs::path& parts_file) : model_(readModelFile(cmap)) {
+Estimator::Estimator(const fs::path& cmap, const fs::path& onnx, const fs::path& parts_file, const std::string& precision) : model_(readModelFile(cmap)) {
   // An ONNX model file carries the network too: OpenCV DNN runs it, libtorch is not used.
   const fs::path graph = !onnx.empty() ? onnx : cmap.extension() == ".onnx" ? cmap : fs::path();
-  network_ = graph.empty() ? openTorchNetwork(model_) : openOnnxNetwork(graph, model_);
+  if (precision != "fp32" && precision != "bf16") throw InputError("", "--precision", "must be fp32 or bf16, not '" + precision + "'");
+  if (precision == "bf16" && !graph.empty()) throw InputError(graph, "--precision", "bf16 is libtorch's; OpenCV DNN runs the ONNX graph in float32");
+  network_ = graph.empty() ? openTorchNetwork(model_, precision == "bf16") : openOnnxNetwork(graph, model_);
   parts_ = readParts(parts_file, model_);
   for (const ModelObject& o : model_.objects) {
     normals_.push_back(vertexNormals(o.vertices, o.faces));

@@ -145,8 +145,9 @@ void redrawMaskFromPose(InstanceResult& instance, const Frame& frame, const Mode
 
 class Estimator {
  public:
-  // `onnx` empty: the network runs on libtorch from the model file.
-  Estimator(const std::filesystem::path& cmap, const std::filesystem::path& onnx, const std::filesystem::path& parts);
+  // `onnx` empty: the network runs on libtorch from the model file. `precision`: that network's
+  // arithmetic, "fp32" or "bf16" (CPU autocast); the ONNX path runs float32 only.
+  Estimator(const std::filesystem::path& cmap, const std::filesystem::path& onnx, const std::filesystem::path& parts, const std::string& precision = "fp32");
   FrameResult run(const Frame& frame, const PoseOptions& options) const;  // predict, then solve
   // The network's maps for a frame (*ms: its time): the whole image, then, for a model trained on
   // crops (unless options.instance_crops is off), each instance's crop. Then the instances and

@@ -183,7 +183,7 @@ Vertices deformedCanonical(const Vertices& canonical, const Vertices& render_res
 
 EvalReport runEval(const EvalOptions& o) {
   if (o.output.empty()) throw InputError("", "-o", "a report folder is required");
-  Estimator est(o.model, o.onnx, o.parts);
+  Estimator est(o.model, o.onnx, o.parts, o.precision);
   const ModelFile& model = est.model();
   const fs::path objects_file = o.data / "canomap" / "objects.json";
   if (!fs::exists(objects_file)) throw InputError(objects_file, "", "missing: eval needs a dataset made by canomap generate (its ground truth)");

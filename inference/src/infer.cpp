@@ -106,7 +106,7 @@ json frameJson(const FrameRef& ref, const Frame& frame, const FrameResult& r, co
 
 InferReport runInfer(const InferOptions& o) {
   if (o.output.empty()) throw InputError("", "-o", "an output folder is required");
-  const Estimator est(o.model, o.onnx, o.parts);
+  const Estimator est(o.model, o.onnx, o.parts, o.precision);
   std::vector<FrameRef> frames;
   const bool folder = fs::is_directory(o.input);
   if (folder) {

@@ -14,7 +14,7 @@ namespace {
 
 class TorchBackend : public Network {
  public:
-  explicit TorchBackend(const ModelFile& m) : net_(m) {}
+  TorchBackend(const ModelFile& m, bool bf16) : net_(m, bf16) {}
   std::vector<float> run(const std::vector<float>& input) const override { return net_.run(input); }
   std::string name() const override { return "libtorch (" + net_.device() + ")"; }
 
@@ -62,7 +62,7 @@ class OnnxBackend : public Network {
 
 }  // namespace
 
-std::unique_ptr<Network> openTorchNetwork(const ModelFile& model) { return std::make_unique<TorchBackend>(model); }
+std::unique_ptr<Network> openTorchNetwork(const ModelFile& model, bool bf16) { return std::make_unique<TorchBackend>(model, bf16); }
 std::unique_ptr<Network> openOnnxNetwork(const std::filesystem::path& onnx, const ModelFile& model) {
   return std::make_unique<OnnxBackend>(onnx, model);
 }

@@ -32,7 +32,7 @@ class Network {
   virtual std::vector<float> run(const std::vector<float>& input) const = 0;
   virtual std::string name() const = 0;
 };
-std::unique_ptr<Network> openTorchNetwork(const ModelFile& model);
+std::unique_ptr<Network> openTorchNetwork(const ModelFile& model, bool bf16 = false);
 std::unique_ptr<Network> openOnnxNetwork(const std::filesystem::path& onnx, const ModelFile& model);
 
 // The network's output for one image, read at image pixels by bilinear interpolation of the

@@ -107,6 +107,22 @@ assert n >= 1
 print(f"ONNX via OpenCV DNN: {n} poses equal to libtorch's within 1 mm / 0.1 deg")
 PY
 
+# libtorch's network in bfloat16 (CPU autocast): named so in the JSON, its masks within 10% of
+# float32's (the maps differ by about 1%; poses may then differ, and are not compared).
+"$CANOMAP" infer duck.cmap $SPLIT -o inf_bf16 --quiet --precision bf16 > /dev/null || fail "infer --precision bf16"
+"$PYTHON" - <<'PY'
+import json, glob
+n = 0
+for f in sorted(glob.glob("inf/*.json")):
+    a, b = json.load(open(f)), json.load(open(f.replace("inf/", "inf_bf16/")))
+    assert "bfloat16" in b["network"] and "bfloat16" not in a["network"], (a["network"], b["network"])
+    pa, pb = sum(i["mask_pixels"] for i in a["instances"]), sum(i["mask_pixels"] for i in b["instances"])
+    assert abs(pa - pb) <= 0.1 * max(pa, pb, 10), (f, pa, pb)
+    n += 1
+assert n >= 1
+print(f"bfloat16 network: {n} images, masks within 10% of float32's")
+PY
+
 # Algorithm 1 as the paper states it, and RGB only.
 "$CANOMAP" infer duck.cmap $SPLIT -o inf_paper --paper --theta0 2 --theta1 2 --quiet > /dev/null || fail "infer --paper"
 grep -q '"method": "paper"' inf_paper/000000_000000.json || fail "--paper did not run Algorithm 1"
@@ -225,7 +241,8 @@ expect_error "a truncated model" "truncated.cmap" -- "$CANOMAP" infer truncated.
 expect_error "a foreign model" "checkpoint.pt.*canomap_config" -- "$CANOMAP" infer run/checkpoint.pt $IMG --intrinsics $CAM -o bad6
 expect_error "parts out of range" "bad_parts.json.*parts\[0\].vertices" -- "$CANOMAP" infer duck.cmap $IMG --intrinsics $CAM --parts bad_parts.json -o bad7
 expect_error "a reversed distance range" "camera-distance" -- "$CANOMAP" generate duck -o bad8 -n 1 --camera-distance 1.1,1.0
-for d in bad1 bad2 bad3 bad4 bad5 bad6 bad7 bad8; do [ ! -e $d ] || [ -z "$(ls -A $d)" ] || fail "$d: a failed run left files"; done
+expect_error "bf16 on the ONNX path" "precision.*float32" -- "$CANOMAP" infer duck.onnx $IMG --intrinsics $CAM --precision bf16 -o bad9
+for d in bad1 bad2 bad3 bad4 bad5 bad6 bad7 bad8 bad9; do [ ! -e $d ] || [ -z "$(ls -A $d)" ] || fail "$d: a failed run left files"; done
 # A folder with one broken frame: reported, the others still inferred, exit status 1.
 cp -r held broken && echo "not a jpeg" > broken/train_pbr/000000/rgb/000002.jpg
 if "$CANOMAP" infer duck.cmap broken/train_pbr -o inf_broken --quiet > broken.log 2>&1; then fail "a broken frame gave exit status 0"; fi

@@ -210,9 +210,11 @@ struct TorchNetwork::Impl {
   trainer::CseNet net{nullptr};
   torch::Device device{torch::kCPU};
   int width = 0, height = 0;
+  bool bf16 = false;
 };
 
-TorchNetwork::TorchNetwork(const ModelFile& model) : impl_(std::make_unique<Impl>()) {
+TorchNetwork::TorchNetwork(const ModelFile& model, bool bf16) : impl_(std::make_unique<Impl>()) {
+  impl_->bf16 = bf16;
   impl_->net = trainer::CseNet(trainer::modelConfigFromJson(model.config));
   auto archive = openArchive(model.path);
   try {
@@ -229,14 +231,19 @@ TorchNetwork::TorchNetwork(const ModelFile& model) : impl_(std::make_unique<Impl
 
 TorchNetwork::~TorchNetwork() = default;
 
-std::string TorchNetwork::device() const { return impl_->device.str(); }
+std::string TorchNetwork::device() const { return impl_->device.str() + (impl_->bf16 && impl_->device.is_cpu() ? ", bfloat16" : ""); }
 
 std::vector<float> TorchNetwork::run(const std::vector<float>& image) const {
   torch::NoGradGuard no_grad;
   const int W = impl_->width, H = impl_->height;
   if (image.size() != size_t(3) * W * H) throw Error("TorchNetwork::run: image of the wrong size");
   const auto input = torch::from_blob(const_cast<float*>(image.data()), {1, 3, H, W}, torch::kFloat).to(impl_->device);
-  const auto out = impl_->net->forward(input).to(torch::kCPU).contiguous();
+  torch::Tensor out;
+  {
+    const trainer::CpuBf16Autocast bf16(impl_->bf16 && impl_->device.is_cpu());
+    out = impl_->net->forward(input);
+  }
+  out = out.to(torch::kCPU, torch::kFloat).contiguous();
   return std::vector<float>(out.data_ptr<float>(), out.data_ptr<float>() + out.numel());
 }
 

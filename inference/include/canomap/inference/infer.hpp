@@ -91,6 +91,7 @@ struct PoseOptions {
 struct InferOptions {
   std::filesystem::path model;   // .cmap from canomap export
   std::filesystem::path onnx;    // optional: run the network from this ONNX file with OpenCV DNN
+  std::string precision = "fp32";  // libtorch's network: fp32 | bf16 (CPU autocast; not with onnx)
   std::filesystem::path input;   // an RGB image, or a BOP split folder (scene folders with rgb/ depth/)
   std::filesystem::path depth;   // with an image: its depth (16-bit PNG in depth_scale mm, or EXR in metres)
   std::string depth_source = "depth";  // with a folder: depth (rendered) | sensor (the Kinect-like depth) | none
@@ -113,6 +114,7 @@ InferReport runInfer(const InferOptions& options);
 
 struct EvalOptions {
   std::filesystem::path model, onnx, data;  // data: a dataset folder made by canomap generate
+  std::string precision = "fp32";           // libtorch's network: fp32 | bf16 (CPU autocast; not with onnx)
   std::string split;                        // default: the dataset's
   BundleLocations bundles;                  // bundles that moved since the dataset was made (--bundle)
   std::filesystem::path parts;

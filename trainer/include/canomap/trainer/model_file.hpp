@@ -56,7 +56,9 @@ void addModelDataToOnnx(const std::filesystem::path& onnx, const ModelFile& mode
 // The network of a model file on libtorch (CPU; a CUDA device when libtorch has one).
 class TorchNetwork {
  public:
-  explicit TorchNetwork(const ModelFile& model);
+  // bf16: the convolutions in bfloat16 under libtorch's CPU autocast (train --precision); the
+  // output is float32 either way.
+  explicit TorchNetwork(const ModelFile& model, bool bf16 = false);
   ~TorchNetwork();
   TorchNetwork(const TorchNetwork&) = delete;
   TorchNetwork& operator=(const TorchNetwork&) = delete;
