@@ -146,6 +146,8 @@ void addFitCommand(CLI::App& app, FitArgs& a) {
   a.fit->add_option("--blender", a.blender, "Blender executable")->capture_default_str();
   a.fit->add_flag("--grasp", a.grasp, "eval also grasps every held-out target in MuJoCo with each strategy (M3, M4)");
   a.fit->add_option("--gripper", a.gripper, "Gripper for --grasp: robotiq-2f85, soft-4finger or a JSON file")->capture_default_str();
+  a.fit->add_option("--precision", a.precision, "Training's forward pass: fp32, bf16, or auto (bf16 where the CPU has it natively; train --precision)")
+      ->check(CLI::IsMember({"auto", "fp32", "bf16"}))->capture_default_str();
   a.fit->add_flag("--resume", a.resume, "Continue the fit in the output folder where it stopped");
   a.fit->add_flag("-q,--quiet", a.quiet, "No progress output");
 }
@@ -242,6 +244,7 @@ int runFitCommand(FitArgs& a) {
     t.val_images = a.heldout_frames;
     t.validate_every = 1000;
     t.checkpoint_every = 500;
+    t.precision = a.precision;
     t.resume = fs::exists(run / "checkpoint.pt");
     t.quiet = a.quiet;
     const TrainReport r = trainModel(t);

@@ -43,6 +43,7 @@ struct FitArgs {
   std::string blender = "blender";
   bool grasp = false;                // eval also grasps every held-out target in MuJoCo (M3, M4)
   std::string gripper = "soft-4finger";
+  std::string precision = "auto";    // train --precision (a resumed training keeps the run's own)
   bool resume = false, quiet = false;
 };
 

@@ -83,7 +83,7 @@ struct TrainOptions {
   // bfloat16 under libtorch's autocast; weights, gradients, losses and validation stay float32),
   // or "auto": bf16 where the CPU computes it natively (AVX512-BF16 or AMX), else fp32. A run
   // records bf16 in its config.json, and `--resume` with "auto" keeps what the run started with.
-  std::string precision = "fp32";
+  std::string precision = "auto";
   bool quiet = false;
 };
 
