@@ -214,7 +214,6 @@ struct TorchNetwork::Impl {
 };
 
 TorchNetwork::TorchNetwork(const ModelFile& model, bool bf16) : impl_(std::make_unique<Impl>()) {
-  impl_->bf16 = bf16;
   impl_->net = trainer::CseNet(trainer::modelConfigFromJson(model.config));
   auto archive = openArchive(model.path);
   try {
@@ -226,12 +225,13 @@ TorchNetwork::TorchNetwork(const ModelFile& model, bool bf16) : impl_(std::make_
   impl_->net->eval();
   if (torch::cuda::is_available()) impl_->device = torch::Device(torch::kCUDA);
   impl_->net->to(impl_->device);
+  impl_->bf16 = bf16 && impl_->device.is_cpu();  // the CPU's autocast; a GPU runs float32
   impl_->width = model.input_width, impl_->height = model.input_height;
 }
 
 TorchNetwork::~TorchNetwork() = default;
 
-std::string TorchNetwork::device() const { return impl_->device.str() + (impl_->bf16 && impl_->device.is_cpu() ? ", bfloat16" : ""); }
+std::string TorchNetwork::device() const { return impl_->device.str() + (impl_->bf16 ? ", bfloat16" : ""); }
 
 std::vector<float> TorchNetwork::run(const std::vector<float>& image) const {
   torch::NoGradGuard no_grad;
@@ -240,7 +240,7 @@ std::vector<float> TorchNetwork::run(const std::vector<float>& image) const {
   const auto input = torch::from_blob(const_cast<float*>(image.data()), {1, 3, H, W}, torch::kFloat).to(impl_->device);
   torch::Tensor out;
   {
-    const trainer::CpuBf16Autocast bf16(impl_->bf16 && impl_->device.is_cpu());
+    const trainer::CpuBf16Autocast bf16(impl_->bf16);
     out = impl_->net->forward(input);
   }
   out = out.to(torch::kCPU, torch::kFloat).contiguous();

@@ -534,17 +534,16 @@ TrainReport trainModel(const TrainOptions& options) {
   const torch::Device device = torch::cuda::is_available() ? torch::Device(torch::kCUDA) : torch::Device(torch::kCPU);
   int replicas = o.replicas > 0 ? o.replicas : (o.batch % threads == 0 ? threads : 1);
   if (!device.is_cpu()) replicas = 1;
+  const fs::path config_file = o.run_dir / "config.json";
+  const bool resuming = o.resume && fs::exists(o.run_dir / "checkpoint.pt");
+  const json started_config = resuming ? readJsonFile(config_file) : json();  // what a resume must match
   if (o.precision == "auto") {
     // A resumed run keeps the arithmetic it started with (its config.json says bf16, or nothing).
-    const fs::path started = o.run_dir / "config.json";
-    if (o.resume && fs::exists(o.run_dir / "checkpoint.pt") && fs::exists(started)) {
-      const json before = readJsonFile(started);
-      const auto recorded = before.find("precision");
-      if (recorded != before.end() && !recorded->is_string()) throw InputError(started, "precision", "must be a string");
-      o.precision = recorded == before.end() ? "fp32" : recorded->get<std::string>();
-    } else {
-      o.precision = device.is_cpu() && cpuHasNativeBf16() ? "bf16" : "fp32";
-    }
+    const auto recorded = started_config.find("precision");
+    if (!resuming) o.precision = device.is_cpu() && cpuHasNativeBf16() ? "bf16" : "fp32";
+    else if (recorded == started_config.end()) o.precision = "fp32";
+    else if (!recorded->is_string()) throw InputError(config_file, "precision", "must be a string");
+    else o.precision = recorded->get<std::string>();
   }
   if (o.precision != "fp32" && o.precision != "bf16") throw Error("--precision must be auto, fp32 or bf16 (got '" + o.precision + "')");
   if (o.precision == "bf16" && !device.is_cpu()) throw Error("--precision bf16 is the CPU's autocast; on " + device.str() + " use fp32");
@@ -583,7 +582,6 @@ TrainReport trainModel(const TrainOptions& options) {
 
   fs::create_directories(o.run_dir);
   const json config = configJson(o, set);
-  const fs::path config_file = o.run_dir / "config.json";
   int64_t start_step = 0;
   double prior_seconds = 0;  // training time of the calls before a --resume (the --minutes budget spans them)
   // The time budget: --minutes, or on a --resume without it the budget the run was started with
@@ -600,8 +598,7 @@ TrainReport trainModel(const TrainOptions& options) {
   torch::optim::AdamW opt(net->parameters(), torch::optim::AdamWOptions(o.lr).weight_decay(o.weight_decay));
   if (fs::exists(o.run_dir / "checkpoint.pt")) {
     if (!o.resume) throw Error(o.run_dir.string() + " holds a training run: pass --resume to continue it, or choose a new folder");
-    const json before = readJsonFile(config_file);
-    if (before != config) throw InputError(config_file, "", "the run was started with other settings or data; use a new folder");
+    if (started_config != config) throw InputError(config_file, "", "the run was started with other settings or data; use a new folder");
     torch::serialize::InputArchive archive;
     archive.load_from((o.run_dir / "checkpoint.pt").string(), device);
     net->load(archive);
