@@ -14,3 +14,8 @@ target_link_libraries(matching_bench PRIVATE canomap_inference canomap_core BLAS
 target_include_directories(matching_bench PRIVATE ${PROJECT_SOURCE_DIR}/inference/src)
 add_executable(mesh_corpus mesh_corpus.cpp)
 target_link_libraries(mesh_corpus PRIVATE canomap_prepare canomap_core)
+# The fused embedding loss against libtorch's tensor ops (bench/README.md).
+add_executable(loss_bench loss_bench.cpp)
+target_link_libraries(loss_bench PRIVATE canomap_trainer ${TORCH_LIBRARIES})
+target_include_directories(loss_bench PRIVATE ${PROJECT_SOURCE_DIR}/trainer/src)
+target_include_directories(loss_bench SYSTEM PRIVATE ${TORCH_INCLUDE_DIRS})

@@ -5,6 +5,7 @@ add_library(canomap_trainer
   src/model_file.cpp
   src/plot.cpp
   src/replicas.cpp
+  src/soft_cross_entropy.cpp
   src/train.cpp)
 target_include_directories(canomap_trainer PUBLIC include PRIVATE src)
 target_link_libraries(canomap_trainer
@@ -13,3 +14,5 @@ target_link_libraries(canomap_trainer
 target_include_directories(canomap_trainer SYSTEM PRIVATE ${TORCH_INCLUDE_DIRS} ${OpenCV_INCLUDE_DIRS})
 # libtorch's headers take most of the build time: compile them once.
 target_precompile_headers(canomap_trainer PRIVATE <torch/torch.h>)
+# Its row loops are `omp simd` reductions (vectorized without OpenMP's runtime).
+set_source_files_properties(src/soft_cross_entropy.cpp PROPERTIES COMPILE_OPTIONS -fopenmp-simd)

@@ -14,6 +14,7 @@
 #include "dataset.hpp"
 #include "model.hpp"
 #include "replicas.hpp"
+#include "soft_cross_entropy.hpp"
 #include "test_meshes.hpp"
 
 namespace canomap::trainer {
@@ -85,6 +86,38 @@ TEST(Losses, SoftEmbeddingLossGradientMatchesFiniteDifferences) {
     const double numeric = (softEmbeddingLoss(plus, E, G, 0.1, 0.05).item<double>() - softEmbeddingLoss(minus, E, G, 0.1, 0.05).item<double>()) / (2 * h);
     EXPECT_NEAR(e.grad().view(-1)[i].item<double>(), numeric, 1e-6 * std::max(1.0, std::abs(numeric))) << "entry " << i;
   }
+}
+
+// The fused float32 kernel (one pass per row, its own exp) against libtorch's log_softmax and
+// softmax in double precision, at a training step's size and logit range (sigma_e 0.1: logits
+// within +-20), with rows whose targets are far beyond the softmax's reach (exp under 1e-38):
+// loss and every gradient entry.
+TEST(Losses, FusedSoftCrossEntropyMatchesLibtorchInDoublePrecision) {
+  torch::manual_seed(3);
+  const int64_t rows = 300, n = 4096;
+  const auto logits0 = (torch::rand({rows, n}) * 2 - 1) * 20;
+  auto targets = torch::rand({rows, n}) * 0.3;  // geodesics in metres
+  targets.index_put_({torch::indexing::Slice(0, 5)}, targets.index({torch::indexing::Slice(0, 5)}) * 1000);
+  const double scale = -1.0 / 0.015;  // -1 / sigma_g
+  auto logits = logits0.clone().requires_grad_(true);
+  const auto loss = softTargetCrossEntropy(logits, targets, scale);
+  loss.backward();
+  auto logits_d = logits0.to(torch::kDouble).requires_grad_(true);
+  const auto q = torch::softmax(targets.to(torch::kDouble) * scale, 1);
+  const auto reference = -(q * torch::log_softmax(logits_d, 1)).sum() / double(rows);
+  reference.backward();
+  EXPECT_NEAR(loss.item<double>(), reference.item<double>(), 1e-5 * std::abs(reference.item<double>()));
+  const auto grad_error = (logits.grad().to(torch::kDouble) - logits_d.grad()).abs().max().item<double>();
+  const auto grad_scale = logits_d.grad().abs().max().item<double>();
+  EXPECT_LT(grad_error, 1e-5 * grad_scale) << "largest gradient " << grad_scale;
+  // Deterministic whatever the threads: the rows' losses are summed in order. (On a thread of its
+  // own: libtorch's thread count is that thread's, as in the model replicas.)
+  float one_thread = 0;
+  std::thread([&] {
+    at::set_num_threads(1);
+    one_thread = softTargetCrossEntropy(logits0, targets, scale).item<float>();
+  }).join();
+  EXPECT_EQ(one_thread, loss.item<float>());
 }
 
 // bfloat16 autocast: on only inside its guard (and only on this thread's operations), the

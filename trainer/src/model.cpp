@@ -1,5 +1,7 @@
 #include "model.hpp"
 
+#include "soft_cross_entropy.hpp"
+
 #include <ATen/autocast_mode.h>
 
 namespace canomap::trainer {
@@ -207,9 +209,7 @@ torch::Tensor softEmbeddingLoss(const torch::Tensor& e, const torch::Tensor& E, 
   // |e - E|^2 = 2 - 2 e.E for unit vectors, and the constant leaves the softmax: the logits are
   // (2 / sigma_e) e.E, the scale applied to e's P x D entries rather than to the P x N logits
   // (each pass over a [P, N] matrix, and its backward, is a measurable part of a step).
-  const auto log_p = torch::log_softmax(torch::mm(e * (2.0 / sigma_e), E.t()), 1);
-  const auto q = torch::softmax(G * (-1.0 / sigma_g), 1);
-  return -(q * log_p).sum() / double(std::max<int64_t>(1, e.size(0)));
+  return softTargetCrossEntropy(torch::mm(e * (2.0 / sigma_e), E.t()), G, -1.0 / sigma_g);
 }
 
 torch::Tensor centreFocalLoss(const torch::Tensor& logits, const torch::Tensor& target) {
