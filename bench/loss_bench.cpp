@@ -9,11 +9,13 @@
 #include <cstdio>
 #include <cstdlib>
 
+#include "canomap/core/threads.hpp"
 #include "soft_cross_entropy.hpp"
 
 int main(int argc, char** argv) {
   const int64_t P = argc > 1 ? std::atoll(argv[1]) : 1200, N = argc > 2 ? std::atoll(argv[2]) : 4096, D = argc > 3 ? std::atoll(argv[3]) : 16;
   const int rounds = argc > 4 ? std::atoi(argv[4]) : 20;
+  canomap::keepLargeAllocations();  // as canomap's main does: without it every large tensor is page-faulted anew
   at::set_num_threads(1);
   torch::manual_seed(0);
   auto unit = [](const torch::Tensor& t) { return t / t.norm(2, 1, true); };
