@@ -26,13 +26,8 @@ int main(int argc, char** argv) {
     auto e = e0.clone().requires_grad_(true), E = E0.clone().requires_grad_(true);
     const auto t0 = std::chrono::steady_clock::now();
     const auto logits = torch::mm(e * (2.0 / sigma_e), E.t());
-    torch::Tensor loss;
-    if (fused) {
-      loss = canomap::trainer::softTargetCrossEntropy(logits, G, -1.0 / sigma_g);
-    } else {
-      const auto q = torch::softmax(G * (-1.0 / sigma_g), 1);
-      loss = -(q * torch::log_softmax(logits, 1)).sum() / double(P);
-    }
+    const auto loss = fused ? canomap::trainer::softTargetCrossEntropy(logits, G, -1.0 / sigma_g)
+                            : canomap::trainer::softTargetCrossEntropyTensorOps(logits, G, -1.0 / sigma_g);
     loss.backward();
     return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   };

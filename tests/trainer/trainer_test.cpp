@@ -103,8 +103,7 @@ TEST(Losses, FusedSoftCrossEntropyMatchesLibtorchInDoublePrecision) {
   const auto loss = softTargetCrossEntropy(logits, targets, scale);
   loss.backward();
   auto logits_d = logits0.to(torch::kDouble).requires_grad_(true);
-  const auto q = torch::softmax(targets.to(torch::kDouble) * scale, 1);
-  const auto reference = -(q * torch::log_softmax(logits_d, 1)).sum() / double(rows);
+  const auto reference = softTargetCrossEntropyTensorOps(logits_d, targets.to(torch::kDouble), scale);
   reference.backward();
   EXPECT_NEAR(loss.item<double>(), reference.item<double>(), 1e-5 * std::abs(reference.item<double>()));
   const auto grad_error = (logits.grad().to(torch::kDouble) - logits_d.grad()).abs().max().item<double>();

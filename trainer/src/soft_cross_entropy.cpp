@@ -124,7 +124,10 @@ torch::Tensor softTargetCrossEntropy(const torch::Tensor& logits, const torch::T
   TORCH_CHECK(!targets.requires_grad(), "softTargetCrossEntropy: no gradient is taken with respect to the targets");
   const bool fused = logits.device().is_cpu() && targets.device().is_cpu() && logits.scalar_type() == torch::kFloat &&
                      targets.scalar_type() == torch::kFloat && logits.size(1) > 0;
-  if (fused) return SoftTargetCrossEntropy::apply(logits, targets, target_scale);
+  return fused ? SoftTargetCrossEntropy::apply(logits, targets, target_scale) : softTargetCrossEntropyTensorOps(logits, targets, target_scale);
+}
+
+torch::Tensor softTargetCrossEntropyTensorOps(const torch::Tensor& logits, const torch::Tensor& targets, double target_scale) {
   const auto q = torch::softmax(targets * target_scale, 1);
   return -(q * torch::log_softmax(logits, 1)).sum() / double(std::max<int64_t>(1, logits.size(0)));
 }

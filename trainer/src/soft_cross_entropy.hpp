@@ -10,5 +10,8 @@ namespace canomap::trainer {
 // logits and targets [rows, N] and no gradient to the targets. On the CPU in float32 one pass per
 // row forward and one backward (instead of a dozen tensor passes); elsewhere the same in tensor ops.
 torch::Tensor softTargetCrossEntropy(const torch::Tensor& logits, const torch::Tensor& targets, double target_scale);
+// The same loss in libtorch's tensor ops (softmax, log_softmax, product, sum): what runs where the
+// fused function does not, and the baseline of its test and of bench/loss_bench.
+torch::Tensor softTargetCrossEntropyTensorOps(const torch::Tensor& logits, const torch::Tensor& targets, double target_scale);
 
 }  // namespace canomap::trainer
